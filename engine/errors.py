@@ -1,0 +1,36 @@
+"""Engine exceptions. The web layer maps each class to one status code (app/errors.py)."""
+from __future__ import annotations
+
+
+class EngineError(Exception):
+    """Base of every error the engine raises on purpose."""
+
+
+class InputError(EngineError):
+    """Bad input: names the field and the rule it broke (one or several)."""
+
+    def __init__(self, problems: list[tuple[str, str]] | tuple[str, str]):
+        if isinstance(problems, tuple):
+            problems = [problems]
+        self.problems = [(str(f), str(r)) for f, r in problems]
+        super().__init__("; ".join(f"{f}: {r}" if f else r for f, r in self.problems))
+
+    @property
+    def field(self) -> str:
+        return self.problems[0][0]
+
+
+class SpecError(InputError):
+    """A landscape spec that cannot be generated."""
+
+
+class GridError(InputError):
+    """An ESRI ASCII grid that cannot be read or does not fit."""
+
+
+class NotFoundError(EngineError):
+    """A landscape, region, scenario or layer that does not exist."""
+
+
+class RenderUnavailable(EngineError):
+    """The OpenGL context cannot start on this machine (missing EGL / Mesa)."""

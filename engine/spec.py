@@ -1,0 +1,368 @@
+"""The landscape spec: what a SIAT user (or program) asks the generator for, and its validation.
+
+A spec is plain JSON, written by hand or by other programs::
+
+    {"region": "DE14", "name": "Tübingen", "n": 8, "seed": 7,
+     "elevation": {"lowland": 0.1, "hills": 0.7, "mountains": 0.2, "high_mountains": 0, "alps": 0},
+     "scenarios": {"baseline": {"arable_land": 0.319, ...nine land uses...},
+                   "CAP209": {...}}}
+
+Shares are fractions summing to 1 or percentages summing to 100. Printed tables round, so sums
+within 0.5 % of the total are normalised (and the report says so); beyond that, an error.
+A scenario may instead give hectares of the SIAT sub-land-uses (CAPRI crops, EFISCEN forest
+types, see :mod:`engine.landuse`), and of the land uses without sub-land-uses; each maps onto
+its land use and the shares follow from the hectares.
+
+Everything optional has a documented default below (DEFAULT_CONTROLLERS, DEFAULT_INTERVALS,
+ELEVATION_CLASSES, ...). Bad input raises :class:`engine.errors.SpecError`, naming the field and
+the rule.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from functools import lru_cache
+from importlib import resources
+from typing import Annotated, Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from . import __version__
+from .errors import SpecError
+from .landuse import KEYS, SIAT_SUB_PARENT, SUB_BY_KEY
+
+# --- Elevation classes ----------------------------------------------------------------------
+#: Metre ranges of the report's five elevation classes. The report gives none; these are the
+#: DTM classes of the European landscape typology LANMAP (Mücher et al. 2003, 2006), on which
+#: the SENSOR cluster report (Renetzeder et al. 2006) draws: lowland 0-100 m, hills 100-500 m,
+#: mountains 500-1500 m, high mountains 1500-2500 m, alpine above 2500 m. The upper end of the
+#: alpine class (4500 m) is our assumption: it only bounds generated terrain.
+ELEVATION_CLASSES: dict[str, tuple[float, float]] = {
+    "lowland": (0.0, 100.0),
+    "hills": (100.0, 500.0),
+    "mountains": (500.0, 1500.0),
+    "high_mountains": (1500.0, 2500.0),
+    "alps": (2500.0, 4500.0),
+}
+
+CELLSIZE = 20.0  # metres, fixed by the report (5 x 5 km at n = 8)
+
+#: Characteristics of a cell (report, Definition 1; ``elevation`` is one of its "other
+#: characteristics", needed for water on low ground and open spaces above the tree line).
+CHARACTERISTICS = ("distance", "slope", "height_difference", "elevation", "neighbours")
+
+# Controllers: weights per characteristic per land use (Definition 4; rescaled to sum to k = 5).
+# The sign says which end of a characteristic is suitable: "-" less is better (min -> 1/k),
+# "+" more is better (reversed). Chosen from the report's land-use assumptions (section 3).
+_W = dict
+DEFAULT_CONTROLLERS: dict[str, dict[str, float]] = {
+    "water_bodies":            _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, neighbours=1.5),
+    "artificial_surfaces":     _W(distance=2.0, slope=1.0, height_difference=1.0, elevation=0.25, neighbours=0.75),
+    "open_spaces":             _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, neighbours=1.5),
+    "permanent_crops":         _W(distance=1.5, slope=1.0, height_difference=0.5, elevation=0.5, neighbours=1.5),
+    "arable_land":             _W(distance=1.5, slope=1.5, height_difference=0.5, elevation=0.5, neighbours=1.0),
+    "pastures":                _W(distance=1.25, slope=1.25, height_difference=0.5, elevation=0.5, neighbours=1.5),
+    "shrubs_herbaceous":       _W(distance=1.5, slope=1.5, height_difference=0.0, elevation=0.0, neighbours=2.0),
+    "semi_natural_vegetation": _W(distance=1.5, slope=1.5, height_difference=0.0, elevation=0.0, neighbours=2.0),
+    "forest":                  _W(distance=1.0, slope=1.0, height_difference=0.5, elevation=0.5, neighbours=2.0),
+}
+#: Direction of each characteristic per land use: -1 less is better, +1 more is better.
+DIRECTIONS: dict[str, dict[str, int]] = {
+    "water_bodies":            _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, neighbours=+1),
+    "artificial_surfaces":     _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, neighbours=+1),
+    "open_spaces":             _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, neighbours=+1),
+    "permanent_crops":         _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, neighbours=+1),
+    "arable_land":             _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, neighbours=+1),
+    "pastures":                _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, neighbours=+1),
+    "shrubs_herbaceous":       _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, neighbours=+1),
+    "semi_natural_vegetation": _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, neighbours=+1),
+    "forest":                  _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, neighbours=+1),
+}
+
+#: Suitability intervals per land use (the report's "land use suitability-intervals"): a cell
+#: outside them is not eligible until the interval is relaxed. None = unbounded.
+#: ``patch_ha`` (mean patch size) is the controller of the cellular growth: how many seeds a
+#: land use starts from. ``isoline`` (artificial surfaces only) bounds the developing centres;
+#: None there means the lower half of the terrain's height range.
+DEFAULT_INTERVALS: dict[str, dict[str, Any]] = {
+    "water_bodies":            _W(max_distance=None, max_height_difference=None, max_slope=8.0, min_neighbours=3, patch_ha=150.0),
+    "artificial_surfaces":     _W(max_distance=None, max_height_difference=150.0, max_slope=15.0, min_neighbours=2, patch_ha=40.0, isoline=None),
+    "open_spaces":             _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=3.0),
+    "permanent_crops":         _W(max_distance=None, max_height_difference=None, max_slope=20.0, min_neighbours=2, patch_ha=8.0),
+    "arable_land":             _W(max_distance=None, max_height_difference=None, max_slope=12.0, min_neighbours=2, patch_ha=40.0),
+    "pastures":                _W(max_distance=None, max_height_difference=None, max_slope=25.0, min_neighbours=2, patch_ha=15.0),
+    "shrubs_herbaceous":       _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=4.0),
+    "semi_natural_vegetation": _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=8.0),
+    "forest":                  _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=60.0),
+}
+
+DEFAULT_TREE_LINE = 2000.0  # m; the alpine tree line of central Europe (1800-2200 m)
+DEFAULT_ROUGHNESS = 1.0     # random range shrinks by 2**-r per level (r = 1: halves)
+#: Where the landscape lies when a spec gives no location: the natural origin of ETRS89-LAEA.
+DEFAULT_LOCATION = (52.0, 10.0)
+
+SHARE_TOLERANCE = 0.005     # 0.5 % of the total
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Location(_Model):
+    """Centre of the landscape (WGS84 degrees); decides the grids' place and the sun."""
+    lat: float = Field(ge=-90, le=90)
+    lon: float = Field(ge=-180, le=180)
+
+
+class ElevationShares(_Model):
+    lowland: float = Field(0.0, ge=0)
+    hills: float = Field(0.0, ge=0)
+    mountains: float = Field(0.0, ge=0)
+    high_mountains: float = Field(0.0, ge=0)
+    alps: float = Field(0.0, ge=0)
+
+
+class Controller(_Model):
+    """Weights of the characteristics for one land use (any omitted keeps its default)."""
+    distance: float | None = Field(None, ge=0, le=100)
+    slope: float | None = Field(None, ge=0, le=100)
+    height_difference: float | None = Field(None, ge=0, le=100)
+    elevation: float | None = Field(None, ge=0, le=100)
+    neighbours: float | None = Field(None, ge=0, le=100)
+
+
+class Interval(_Model):
+    """Suitability interval of one land use (any omitted keeps its default)."""
+    max_distance: float | None = Field(None, gt=0, description="m to the nearest developing centre")
+    max_height_difference: float | None = Field(None, gt=0, description="m to the nearest centre")
+    max_slope: float | None = Field(None, gt=0, le=90, description="degrees")
+    min_neighbours: int | None = Field(None, ge=0, le=8, description="range-one neighbours of the same use")
+    patch_ha: float | None = Field(None, gt=0, le=100000, description="mean patch size, ha")
+    isoline: tuple[float, float] | None = Field(None, description="artificial surfaces: [min, max] m for centres")
+
+    @field_validator("isoline")
+    @classmethod
+    def _isoline_order(cls, v):
+        if v is not None and not (v[0] < v[1]):
+            raise ValueError("isoline must be [min, max] with min < max")
+        return v
+
+
+ScenarioName = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")]
+
+
+class LandscapeSpec(_Model):
+    """A landscape to generate. See the module docstring for the JSON form."""
+    region: str = Field(pattern=r"^[A-Za-z0-9_]{1,16}$", description="NUTS x code or any short id")
+    name: str = Field("", max_length=120)
+    n: int = Field(8, ge=5, le=11, description="grid is (2**n + 1)**2 cells of 20 m")
+    seed: int = Field(0, ge=0, le=2**63 - 1)
+    location: Location | None = None
+    elevation: ElevationShares | None = Field(None, description="required unless a DEM grid is given")
+    scenarios: dict[ScenarioName, dict[str, float]]
+    roughness: float = Field(DEFAULT_ROUGHNESS, gt=0, le=4)
+    tree_line: float = Field(DEFAULT_TREE_LINE, gt=0, le=9000)
+    centres: int | None = Field(None, ge=1, le=256, description="developing centres; default from the artificial share")
+    controllers: dict[str, Controller] = Field(default_factory=dict)
+    intervals: dict[str, Interval] = Field(default_factory=dict)
+
+    @field_validator("controllers", "intervals")
+    @classmethod
+    def _known_land_uses(cls, v):
+        for key in v:
+            if key not in KEYS:
+                raise ValueError(f"unknown land use {key!r}; expected one of {', '.join(KEYS)}")
+        return v
+
+    @field_validator("scenarios")
+    @classmethod
+    def _has_baseline(cls, v):
+        if "baseline" not in v:
+            raise ValueError("a 'baseline' scenario is required")
+        if "dem" in v:
+            raise ValueError("'dem' is reserved for the elevation grid")
+        for name, values in v.items():
+            for key, value in values.items():
+                if not math.isfinite(value):
+                    raise ValueError(f"{name}.{key} must be a finite number")
+        return v
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.intervals.get("artificial_surfaces") is None:
+            pass
+        for key, iv in self.intervals.items():
+            if iv.isoline is not None and key != "artificial_surfaces":
+                raise ValueError(f"intervals.{key}.isoline: only artificial_surfaces has an isoline range")
+        return self
+
+
+class Plan:
+    """A validated spec resolved into what the generator works with.
+
+    shares:      scenario -> land use -> fraction (sums to 1)
+    sub_weights: scenario -> land use -> sub-land-use key -> fraction of that land use
+    notes:       normalisations and other things the report must say
+    """
+
+    def __init__(self, spec: LandscapeSpec, *, external_dem: bool = False, external_baseline: bool = False):
+        self.spec = spec
+        self.notes: list[str] = []
+        problems: list[tuple[str, str]] = []
+        if spec.elevation is None and not external_dem:
+            problems.append(("elevation", "required unless a DEM grid is given"))
+        self.elevation: dict[str, float] = {}
+        if spec.elevation is not None:
+            self.elevation = _normalise("elevation", spec.elevation.model_dump(), problems, self.notes)
+        self.shares: dict[str, dict[str, float]] = {}
+        self.sub_weights: dict[str, dict[str, dict[str, float]]] = {}
+        for name, values in spec.scenarios.items():
+            if name == "baseline" and external_baseline and not values:
+                continue
+            shares, subs = _scenario_shares(f"scenarios.{name}", values, problems, self.notes)
+            if shares is not None:
+                self.shares[name] = shares
+                self.sub_weights[name] = subs
+        if problems:
+            raise SpecError(problems)
+        self.controllers = {k: _weights(k, spec.controllers.get(k)) for k in KEYS}
+        self.intervals = {k: _interval(k, spec.intervals.get(k)) for k in KEYS}
+        self.location = (spec.location.lat, spec.location.lon) if spec.location else DEFAULT_LOCATION
+        self.size = 2 ** spec.n + 1
+
+    @property
+    def policies(self) -> list[str]:
+        return [s for s in self.spec.scenarios if s != "baseline"]
+
+
+def _normalise(field: str, values: dict[str, float], problems, notes) -> dict[str, float]:
+    for key, v in values.items():
+        if v < 0:
+            problems.append((f"{field}.{key}", f"must be >= 0, got {v}"))
+    if any(v < 0 for v in values.values()):
+        return values
+    total = sum(values.values())
+    if abs(total - 1.0) <= SHARE_TOLERANCE:
+        scale = 1.0
+    elif abs(total - 100.0) <= 100.0 * SHARE_TOLERANCE:
+        scale = 100.0
+    else:
+        problems.append((field, f"shares sum to {total:g}: fractions must sum to 1 and percentages "
+                                f"to 100 (within 0.5 %)"))
+        return values
+    if abs(total - scale) > 1e-9 * scale:
+        unit = "" if scale == 1.0 else " %"
+        notes.append(f"{field}: shares summed to {total:g}{unit} of {scale:g}{unit}, normalised")
+    return {k: v / total for k, v in values.items()}
+
+
+def _scenario_shares(field: str, values: dict[str, float], problems, notes):
+    """Shares of the nine land uses and the sub-land-use weights of one scenario."""
+    unknown = [k for k in values if k not in KEYS and k not in SIAT_SUB_PARENT]
+    for key in unknown:
+        problems.append((f"{field}.{key}", "unknown land use; expected one of the nine land uses "
+                                            f"({', '.join(KEYS)}) or a SIAT sub-land-use"))
+    if unknown:
+        return None, None
+    hectares = any(k in SIAT_SUB_PARENT for k in values)
+    if not hectares:
+        missing = [k for k in KEYS if k not in values]
+        if missing:
+            problems.append((field, f"missing land use(s) {', '.join(missing)}: give all nine land "
+                                    f"uses as shares, or hectares of the SIAT sub-land-uses"))
+            return None, None
+        shares = _normalise(field, {k: values[k] for k in KEYS}, problems, notes)
+        return shares, {k: {k: 1.0} for k in KEYS}
+    # Hectares: each value adds to its land use; a land use's own key is its generic part.
+    bad = [(k, v) for k, v in values.items() if v < 0]
+    for k, v in bad:
+        problems.append((f"{field}.{k}", f"hectares must be >= 0, got {v}"))
+    if bad:
+        return None, None
+    ha = {k: 0.0 for k in KEYS}
+    subs: dict[str, dict[str, float]] = {k: {} for k in KEYS}
+    for key, v in values.items():
+        parent = SIAT_SUB_PARENT.get(key, key)
+        ha[parent] += v
+        if v > 0:
+            subs[parent][key] = subs[parent].get(key, 0.0) + v
+    total = sum(ha.values())
+    if total <= 0:
+        problems.append((field, "hectares sum to 0"))
+        return None, None
+    notes.append(f"{field}: {total:g} ha of sub-land-uses mapped onto the nine land uses")
+    weights = {}
+    for k in KEYS:
+        s = sum(subs[k].values())
+        weights[k] = {sk: v / s for sk, v in subs[k].items()} if s > 0 else {k: 1.0}
+    return {k: ha[k] / total for k in KEYS}, weights
+
+
+def _weights(key: str, c: Controller | None) -> dict[str, float]:
+    w = dict(DEFAULT_CONTROLLERS[key])
+    if c is not None:
+        w.update({k: v for k, v in c.model_dump().items() if v is not None})
+    total = sum(w.values())
+    k = len(CHARACTERISTICS)
+    if total <= 0:
+        raise SpecError((f"controllers.{key}", "at least one weight must be > 0"))
+    return {name: w[name] * k / total for name in CHARACTERISTICS}
+
+
+def _interval(key: str, iv: Interval | None) -> dict[str, Any]:
+    out = dict(DEFAULT_INTERVALS[key])
+    if iv is not None:
+        out.update({k: v for k, v in iv.model_dump(exclude_unset=True).items()})
+    return out
+
+
+def parse_spec(data: Any) -> LandscapeSpec:
+    """Validate a spec from parsed JSON (a dict) or a JSON string; SpecError on bad input."""
+    try:
+        if isinstance(data, (str, bytes)):
+            return LandscapeSpec.model_validate_json(data)
+        return LandscapeSpec.model_validate(data)
+    except ValidationError as e:
+        raise SpecError([(_loc(err), _msg(err)) for err in e.errors()]) from None
+
+
+def _loc(err) -> str:
+    return ".".join(str(p) for p in err.get("loc", ()) if p != "__root__")
+
+
+def _msg(err) -> str:
+    msg = err.get("msg", "invalid")
+    return msg.removeprefix("Value error, ")
+
+
+def resolve(spec: LandscapeSpec, **kw) -> Plan:
+    return Plan(spec, **kw)
+
+
+def spec_key(spec: LandscapeSpec, extra: bytes = b"") -> str:
+    """Stable id of a spec: hash of its normalised JSON and the generator version."""
+    canon = json.dumps(spec.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    h = hashlib.sha256(f"3dlg/{__version__}\n{canon}\n".encode() + extra)
+    return h.hexdigest()[:24]
+
+
+# --- Presets --------------------------------------------------------------------------------
+
+@lru_cache(maxsize=1)
+def presets() -> dict[str, dict]:
+    """The report's Table 1 regions (engine/data/presets.json), code -> spec dict."""
+    text = resources.files("engine").joinpath("data/presets.json").read_text(encoding="utf-8")
+    return {r["region"]: r for r in json.loads(text)["regions"]}
+
+
+def preset_spec(region: str, *, seed: int | None = None, n: int | None = None) -> LandscapeSpec:
+    table = presets()
+    if region not in table:
+        raise SpecError(("region", f"unknown preset {region!r}; presets are {', '.join(table)}"))
+    data = {k: v for k, v in table[region].items() if not k.startswith("_")}
+    if seed is not None:
+        data["seed"] = seed
+    if n is not None:
+        data["n"] = n
+    return parse_spec(data)
