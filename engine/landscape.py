@@ -6,11 +6,20 @@ distribution -> policy cases -> report. Grids and views are made from the Landsc
 """
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .spec import CELLSIZE, LandscapeSpec
+from . import __version__
+from .distribute import distribute_baseline, distribute_subs, field_ids, largest_remainder
+from .errors import GridError
+from .grids import Header, lower_left
+from .landuse import CODES, KEYS, LAND_USES, SUB_BY_CODE, SUB_LAND_USES
+from .policy import derive_policy, rule_warnings
+from .spec import CELLSIZE, DIRECTIONS, ELEVATION_CLASSES, LandscapeSpec, resolve, spec_key
+from .suitability import Suitability, characteristics, default_centre_count, developing_centres, slope_degrees
+from .terrain import artificial_dem, class_shares
 
 
 @dataclass
@@ -56,3 +65,199 @@ class Landscape:
     @property
     def policies(self) -> list[str]:
         return [s for s in self.scenarios if s != "baseline"]
+
+
+# --- generation -----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ExternalGrids:
+    """Grids from another model that replace the generated ones (the report's "part of a
+    modelling system" mode): a DEM (m) and/or a baseline land-use grid (codes 1..9)."""
+    dem: tuple[np.ndarray, Header] | None = None
+    baseline: tuple[np.ndarray, Header] | None = None
+
+    def digest(self) -> bytes:
+        h = hashlib.sha256()
+        for grid in (self.dem, self.baseline):
+            if grid is not None:
+                values, header = grid
+                h.update(np.ascontiguousarray(values, np.float64).tobytes())
+                h.update(repr(header).encode())
+            h.update(b"|")
+        return h.digest()
+
+
+#: Independent random streams per stage, so that changing one stage never shifts another.
+_STAGES = {"terrain": 1, "centres": 2, "baseline": 3, "subs": 4, "policy": 5, "site": 6, "jitter": 7}
+#: Random part of static suitability: ragged, natural patch edges, and no ties.
+JITTER = 0.04
+
+
+def _rng(seed: int, stage: str, index: int = 0) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, _STAGES[stage], index]))
+
+
+def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Landscape:
+    """The landscape of ``spec``: DEM, baseline, every policy case, and the report."""
+    external = external or ExternalGrids()
+    plan = resolve(spec, external_dem=external.dem is not None,
+                   external_baseline=external.baseline is not None)
+    notes = list(plan.notes)
+    seed = spec.seed
+
+    # 1. terrain
+    dem, header_in = _terrain(plan, external, notes)
+    rows, cols = dem.shape
+    cellsize = header_in.cellsize if header_in else CELLSIZE
+    plan.cellsize = cellsize
+    cells = rows * cols
+
+    # 2. cell counts per scenario, by largest remainder
+    base_grid = _baseline_grid(external, dem.shape)
+    requested = {name: largest_remainder(shares, cells) for name, shares in plan.shares.items()}
+    if base_grid is not None:
+        grid_counts = {k: int(np.count_nonzero(base_grid == CODES[k])) for k in KEYS}
+        if "baseline" in requested and requested["baseline"] != grid_counts:
+            notes.append("baseline: shares taken from the baseline grid; the spec's baseline shares are ignored")
+        requested["baseline"] = grid_counts
+        plan.sub_weights.setdefault("baseline", {k: {k: 1.0} for k in KEYS})
+
+    # 3. developing centres and cell characteristics
+    slope = slope_degrees(dem, cellsize)
+    iso = plan.intervals["artificial_surfaces"].get("isoline")
+    if iso is None:
+        lo, hi = float(dem.min()), float(dem.max())
+        iso = (lo, lo + 0.5 * (hi - lo))
+    n_centres = spec.centres or default_centre_count(requested["baseline"]["artificial_surfaces"])
+    centres, centre_notes = developing_centres(dem, slope, n_centres, iso, _rng(seed, "centres"))
+    notes += centre_notes
+    ch = characteristics(dem, slope, centres, cellsize, _rng(seed, "site"))
+    jitter = _rng(seed, "jitter").random(dem.shape, dtype=np.float32) * np.float32(JITTER)
+    suit = Suitability(ch, plan.controllers, DIRECTIONS, jitter)
+
+    # 4. baseline
+    if base_grid is None:
+        base_lu = distribute_baseline(requested["baseline"], suit, centres, plan, _rng(seed, "baseline"), notes)
+    else:
+        base_lu = base_grid
+    fields = None
+    if any(len(w) > 1 for sw in plan.sub_weights.values() for k, w in sw.items() if k != "forest"):
+        fields = field_ids(dem.shape, _rng(seed, "subs"))
+    scenarios = {"baseline": Scenario("baseline", base_lu, distribute_subs(base_lu, plan.sub_weights["baseline"], dem, fields),
+                                      None, requested["baseline"], _counts(base_lu))}
+    warnings: list[str] = []
+
+    # 5. policy cases
+    for name in plan.policies:
+        warnings += rule_warnings(name, requested["baseline"], requested[name])
+        # seeded by what the policy asks, so two policies asking the same get the same map
+        asked = int.from_bytes(hashlib.sha256(repr(sorted(requested[name].items())).encode()).digest()[:8], "little")
+        lu, changes, transitions = derive_policy(base_lu, requested[name], suit, plan, _rng(seed, "policy", asked), name, notes)
+        scenarios[name] = Scenario(name, lu, distribute_subs(lu, plan.sub_weights[name], dem, fields),
+                                   changes, requested[name], _counts(lu), transitions)
+
+    xll, yll = (header_in.xllcorner, header_in.yllcorner) if header_in else lower_left(*plan.location, dem.shape, cellsize)
+    ls = Landscape(spec=spec, key=spec_key(spec, external.digest() if (external.dem or external.baseline) else b""),
+                   dem=dem, scenarios=scenarios, centres=centres, xll=xll, yll=yll,
+                   lat=plan.location[0], lon=plan.location[1], tree_line=spec.tree_line, cellsize=cellsize)
+    ls.report = build_report(ls, plan, notes, warnings)
+    return ls
+
+
+def _terrain(plan, external: ExternalGrids, notes: list[str]):
+    if external.dem is None:
+        n, header = plan.spec.n, None
+        if external.baseline is not None:  # generate the DEM to fit the land-use grid
+            values, header = external.baseline
+            _check_codes(values)
+            n = _grid_n(values.shape)
+            if n != plan.spec.n:
+                notes.append(f"n: {n}, from the {values.shape[0]} x {values.shape[1]} baseline grid")
+        dem, _ = artificial_dem(plan.elevation, n, plan.spec.roughness, _rng(plan.spec.seed, "terrain"))
+        return dem, header
+    values, header = external.dem
+    if np.isnan(values).any():
+        raise GridError(("dem", "NODATA cells: every cell needs an elevation"))
+    if plan.spec.elevation is not None:
+        notes.append("elevation: taken from the DEM grid; the spec's elevation shares are ignored")
+    notes.append(f"dem: external grid of {header.nrows} x {header.ncols} cells of {header.cellsize:g} m")
+    return values.astype(np.float32), header
+
+
+def _baseline_grid(external: ExternalGrids, shape) -> np.ndarray | None:
+    if external.baseline is None:
+        return None
+    values, header = external.baseline
+    if values.shape != shape:
+        raise GridError(("baseline", f"grid is {values.shape[0]} x {values.shape[1]} cells, the DEM "
+                                     f"{shape[0]} x {shape[1]}: they must match"))
+    _check_codes(values)
+    return values.astype(np.uint8)
+
+
+def _check_codes(values: np.ndarray) -> None:
+    if np.isnan(values).any():
+        raise GridError(("baseline", "NODATA cells: every cell needs a land-use code"))
+    bad = sorted(set(np.unique(values).tolist()) - set(CODES.values()))
+    if bad:
+        raise GridError(("baseline", f"unknown land-use codes {', '.join(f'{b:g}' for b in bad[:5])}; "
+                                     "codes are " + ", ".join(f"{c}={k}" for k, c in CODES.items())))
+
+
+def _grid_n(shape: tuple[int, int]) -> int:
+    rows, cols = shape
+    n = int(round(np.log2(max(rows - 1, 1))))
+    if rows != cols or rows != 2 ** n + 1 or not 5 <= n <= 11:
+        raise GridError(("baseline", f"a land-use grid without a DEM must have (2^n+1) x (2^n+1) cells, "
+                                     f"5 <= n <= 11 (it has {rows} x {cols}); give a DEM grid as well"))
+    return n
+
+
+def _counts(lu: np.ndarray) -> dict[str, int]:
+    counts = np.bincount(lu.ravel(), minlength=10)
+    return {k: int(counts[CODES[k]]) for k in KEYS}
+
+
+def build_report(ls: Landscape, plan, notes: list[str], warnings: list[str]) -> dict:
+    """report.json: what was asked, what was made, and every compromise on the way."""
+    spec = ls.spec
+    cells = ls.dem.size
+    return {
+        "generator": "3DLG", "version": __version__, "id": ls.key,
+        "region": spec.region, "name": spec.name, "seed": spec.seed, "n": spec.n,
+        "shape": list(ls.dem.shape), "cellsize": ls.cellsize,
+        "crs": "EPSG:3035", "xllcorner": ls.xll, "yllcorner": ls.yll,
+        "location": {"lat": ls.lat, "lon": ls.lon},
+        "tree_line": ls.tree_line,
+        "codes": dict(CODES),
+        "land_uses": [{"key": lu.key, "code": lu.code, "label": lu.label, "clc": lu.clc, "rgb": list(lu.rgb)}
+                      for lu in LAND_USES],
+        "sub_codes": {s.key: s.code for s in SUB_LAND_USES},
+        "elevation": {
+            "classes": {k: list(v) for k, v in ELEVATION_CLASSES.items()},
+            "requested": plan.elevation or None,
+            "realized": class_shares(ls.dem),
+            "min": float(ls.dem.min()), "max": float(ls.dem.max()),
+        },
+        "centres": [{"row": int(r), "col": int(c), "z": float(ls.dem[r, c])} for r, c in ls.centres],
+        "scenarios": {
+            name: {
+                "requested_shares": plan.shares.get(name) or {k: v / cells for k, v in s.requested_cells.items()},
+                "requested_cells": s.requested_cells,
+                "realized_cells": s.realized_cells,
+                "sub_cells": _sub_counts(s.sub),
+                **({"changed_cells": int(np.count_nonzero(s.changes)), "transitions": s.transitions}
+                   if s.changes is not None else {}),
+            }
+            for name, s in ls.scenarios.items()
+        },
+        "normalisations": [n for n in notes if "normalised" in n or "mapped onto" in n],
+        "relaxations": [n for n in notes if "relaxed" in n or "ignored" in n or "above the tree line" in n],
+        "notes": [n for n in notes if not ("normalised" in n or "mapped onto" in n)],
+        "warnings": warnings,
+    }
+
+
+def _sub_counts(sub: np.ndarray) -> dict[str, int]:
+    codes, counts = np.unique(sub, return_counts=True)
+    return {SUB_BY_CODE[int(c)].key: int(n) for c, n in zip(codes, counts)}

@@ -48,36 +48,34 @@ ELEVATION_CLASSES: dict[str, tuple[float, float]] = {
 
 CELLSIZE = 20.0  # metres, fixed by the report (5 x 5 km at n = 8)
 
-#: Characteristics of a cell (report, Definition 1; ``elevation`` is one of its "other
-#: characteristics", needed for water on low ground and open spaces above the tree line).
-CHARACTERISTICS = ("distance", "slope", "height_difference", "elevation", "neighbours")
+#: Characteristics of a cell (report, Definition 1). ``elevation`` and ``site`` are among its
+#: "other characteristics": elevation puts water on low ground and open spaces above the tree
+#: line; site stands for what a DEM does not show (soil, exposure, ownership): a seeded fractal
+#: field per land use, without which suitability is rings around the centres.
+CHARACTERISTICS = ("distance", "slope", "height_difference", "elevation", "site", "neighbours")
 
-# Controllers: weights per characteristic per land use (Definition 4; rescaled to sum to k = 5).
-# The sign says which end of a characteristic is suitable: "-" less is better (min -> 1/k),
-# "+" more is better (reversed). Chosen from the report's land-use assumptions (section 3).
+# Controllers: weights per characteristic per land use (Definition 4; rescaled to sum to k = 6).
+# Chosen from the report's land-use assumptions (section 3); directions below.
 _W = dict
 DEFAULT_CONTROLLERS: dict[str, dict[str, float]] = {
-    "water_bodies":            _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, neighbours=1.5),
-    "artificial_surfaces":     _W(distance=2.0, slope=1.0, height_difference=1.0, elevation=0.25, neighbours=0.75),
-    "open_spaces":             _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, neighbours=1.5),
-    "permanent_crops":         _W(distance=1.5, slope=1.0, height_difference=0.5, elevation=0.5, neighbours=1.5),
-    "arable_land":             _W(distance=1.5, slope=1.5, height_difference=0.5, elevation=0.5, neighbours=1.0),
-    "pastures":                _W(distance=1.25, slope=1.25, height_difference=0.5, elevation=0.5, neighbours=1.5),
-    "shrubs_herbaceous":       _W(distance=1.5, slope=1.5, height_difference=0.0, elevation=0.0, neighbours=2.0),
-    "semi_natural_vegetation": _W(distance=1.5, slope=1.5, height_difference=0.0, elevation=0.0, neighbours=2.0),
-    "forest":                  _W(distance=1.0, slope=1.0, height_difference=0.5, elevation=0.5, neighbours=2.0),
+    "water_bodies":            _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, site=1.0, neighbours=0.75),
+    "artificial_surfaces":     _W(distance=2.0, slope=1.0, height_difference=1.0, elevation=0.25, site=0.75, neighbours=0.75),
+    "open_spaces":             _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, site=1.0, neighbours=1.5),
+    "permanent_crops":         _W(distance=1.5, slope=1.0, height_difference=0.5, elevation=0.5, site=1.5, neighbours=1.5),
+    "arable_land":             _W(distance=1.5, slope=1.5, height_difference=0.5, elevation=0.5, site=1.5, neighbours=1.0),
+    "pastures":                _W(distance=1.25, slope=1.25, height_difference=0.5, elevation=0.5, site=1.5, neighbours=1.5),
+    "shrubs_herbaceous":       _W(distance=1.5, slope=1.5, height_difference=0.0, elevation=0.0, site=1.5, neighbours=2.0),
+    "semi_natural_vegetation": _W(distance=1.5, slope=1.5, height_difference=0.0, elevation=0.0, site=1.5, neighbours=2.0),
+    "forest":                  _W(distance=1.0, slope=1.0, height_difference=0.5, elevation=0.5, site=1.5, neighbours=2.0),
 }
-#: Direction of each characteristic per land use: -1 less is better, +1 more is better.
+#: Which end of each characteristic suits a land use: -1 less is better (min -> 1/k), +1 more
+#: is better (reversed). Shrubs, semi-natural vegetation and forest prefer far and steep.
+_LOW = _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, site=+1, neighbours=+1)
+_HIGH = _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, site=+1, neighbours=+1)
 DIRECTIONS: dict[str, dict[str, int]] = {
-    "water_bodies":            _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, neighbours=+1),
-    "artificial_surfaces":     _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, neighbours=+1),
-    "open_spaces":             _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, neighbours=+1),
-    "permanent_crops":         _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, neighbours=+1),
-    "arable_land":             _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, neighbours=+1),
-    "pastures":                _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, neighbours=+1),
-    "shrubs_herbaceous":       _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, neighbours=+1),
-    "semi_natural_vegetation": _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, neighbours=+1),
-    "forest":                  _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, neighbours=+1),
+    "water_bodies": _LOW, "artificial_surfaces": _LOW, "open_spaces": _HIGH,
+    "permanent_crops": _LOW, "arable_land": _LOW, "pastures": _LOW,
+    "shrubs_herbaceous": _HIGH, "semi_natural_vegetation": _HIGH, "forest": _HIGH,
 }
 
 #: Suitability intervals per land use (the report's "land use suitability-intervals"): a cell
@@ -86,7 +84,7 @@ DIRECTIONS: dict[str, dict[str, int]] = {
 #: land use starts from. ``isoline`` (artificial surfaces only) bounds the developing centres;
 #: None there means the lower half of the terrain's height range.
 DEFAULT_INTERVALS: dict[str, dict[str, Any]] = {
-    "water_bodies":            _W(max_distance=None, max_height_difference=None, max_slope=8.0, min_neighbours=3, patch_ha=150.0),
+    "water_bodies":            _W(max_distance=None, max_height_difference=None, max_slope=8.0, min_neighbours=3, patch_ha=60.0),
     "artificial_surfaces":     _W(max_distance=None, max_height_difference=150.0, max_slope=15.0, min_neighbours=2, patch_ha=40.0, isoline=None),
     "open_spaces":             _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=3.0),
     "permanent_crops":         _W(max_distance=None, max_height_difference=None, max_slope=20.0, min_neighbours=2, patch_ha=8.0),
@@ -129,6 +127,7 @@ class Controller(_Model):
     slope: float | None = Field(None, ge=0, le=100)
     height_difference: float | None = Field(None, ge=0, le=100)
     elevation: float | None = Field(None, ge=0, le=100)
+    site: float | None = Field(None, ge=0, le=100)
     neighbours: float | None = Field(None, ge=0, le=100)
 
 
@@ -190,8 +189,6 @@ class LandscapeSpec(_Model):
 
     @model_validator(mode="after")
     def _check(self):
-        if self.intervals.get("artificial_surfaces") is None:
-            pass
         for key, iv in self.intervals.items():
             if iv.isoline is not None and key != "artificial_surfaces":
                 raise ValueError(f"intervals.{key}.isoline: only artificial_surfaces has an isoline range")
@@ -229,7 +226,7 @@ class Plan:
         self.controllers = {k: _weights(k, spec.controllers.get(k)) for k in KEYS}
         self.intervals = {k: _interval(k, spec.intervals.get(k)) for k in KEYS}
         self.location = (spec.location.lat, spec.location.lon) if spec.location else DEFAULT_LOCATION
-        self.size = 2 ** spec.n + 1
+        self.cellsize = CELLSIZE  # an external DEM brings its own
 
     @property
     def policies(self) -> list[str]:

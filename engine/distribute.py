@@ -1,0 +1,484 @@
+"""The baseline distribution: land uses placed in priority order onto the cells most suitable
+for each, grown as patches by a controlled cellular automaton, each to its exact cell count.
+
+Growth (``grow``): a land use starts from seeds (the best cells of their neighbourhood, or the
+developing centres for artificial surfaces) and repeatedly takes the free, eligible cell with
+the highest total suitability on its frontier. Total suitability includes the same-use
+neighbour term, so a patch fills its bays before it reaches out: patches, not salt and pepper.
+A frontier cell with fewer same-use neighbours than the land use's ``min_neighbours`` waits
+until no better-connected cell is left (the CA's rule). When a patch is enclosed, the next
+seed starts a new one.
+
+Eligibility is the land use's suitability intervals. Where they make its share impossible, they
+are relaxed in RELAXATION_ORDER and the report lists it; the last land use (the filler) takes
+every cell left, so the counts always add up to the grid.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .landuse import BY_KEY, CODES, KEYS, SUB_BY_KEY
+from .suitability import Characteristics, Suitability, neighbour_weight
+
+#: Priority order of the report's assumptions (section 3): water on the lowest ground;
+#: artificial surfaces, the independent land use, at the centres; open spaces above the tree
+#: line (or spread uniformly); agriculture near the centres on low slopes; shrubs beyond it;
+#: semi-natural vegetation farther and steeper; forest anywhere up to the tree line. The
+#: largest of FILLER_CANDIDATES moves to the end and takes the cells left over.
+PRIORITY = ("water_bodies", "artificial_surfaces", "open_spaces", "permanent_crops", "arable_land",
+            "pastures", "shrubs_herbaceous", "semi_natural_vegetation", "forest")
+FILLER_CANDIDATES = ("forest", "arable_land", "semi_natural_vegetation", "pastures", "shrubs_herbaceous")
+#: Land uses that may stand above the tree line, and take those cells first while forest is
+#: still to be placed (alpine pastures, dwarf shrubs, bare rock).
+ALPINE = ("open_spaces", "pastures", "shrubs_herbaceous", "semi_natural_vegetation")
+#: Intervals given up one after the other when a share cannot be met.
+RELAXATION_ORDER = ("max_height_difference", "max_distance", "max_slope", "tree_line", "all")
+TIER = np.float32(4.0)        # key step between tiers (larger than any suitability range)
+PLANT_BELOW = -1.5 * TIER     # a top key below this (tier >= 2) makes room for a new seed
+PATCH_SPREAD = 0.6            # sigma of the log-normal patch sizes around patch_ha
+HOLE, BAY = 6, 5              # same-use neighbours of a hole or notch, and of a bay
+YOUNG_PATCH = 9               # below this size a patch grows regardless of min_neighbours
+SEED_RANDOMNESS = 0.25        # random part of seed ranking: patches spread, not in one heap
+SEED_ROOM = 3                 # a seed needs this many free eligible neighbours to grow from
+FREE = 0
+
+_OFFS_R = np.array([-1, -1, -1, 0, 0, 1, 1, 1], np.int64)
+_OFFS_C = np.array([-1, 0, 1, -1, 1, -1, 0, 1], np.int64)
+
+
+# --- the growth kernel ----------------------------------------------------------------------
+
+@njit(cache=True)
+def _sift_up(keys, cells, pos, i):
+    while i > 0:
+        p = (i - 1) >> 1
+        if keys[p] >= keys[i]:
+            break
+        keys[p], keys[i] = keys[i], keys[p]
+        cells[p], cells[i] = cells[i], cells[p]
+        pos[cells[p]] = p
+        pos[cells[i]] = i
+        i = p
+
+
+@njit(cache=True)
+def _sift_down(keys, cells, pos, i, n):
+    while True:
+        l = 2 * i + 1
+        if l >= n:
+            break
+        b = l
+        if l + 1 < n and keys[l + 1] > keys[l]:
+            b = l + 1
+        if keys[i] >= keys[b]:
+            break
+        keys[b], keys[i] = keys[i], keys[b]
+        cells[b], cells[i] = cells[i], cells[b]
+        pos[cells[b]] = b
+        pos[cells[i]] = i
+        i = b
+
+
+@njit(cache=True)
+def _key(st, w_nb, m, min_nb, patch_size, quota):
+    """Heap key of a frontier cell: suitability (with the neighbour term) minus a tier.
+
+    Tier -1: the patch is young (a seed growing out); tier 0: the patch is under its size,
+    or the cell is a hole or notch of it (>= HOLE
+    neighbours); tier 1: the cell has fewer than min_neighbours (a young patch is exempt);
+    tier 2: a bay of a full patch; tier 3: the edge of a full patch. New seeds are planted
+    before tier 2. float32 like the heap, else a recomputed key never equals a stored one."""
+    full = patch_size >= quota
+    tier = 0
+    if patch_size < YOUNG_PATCH and not full:
+        tier = -1  # a new patch first grows out of its seed: no one-cell patches
+    elif full and m < HOLE:
+        tier = 2 if m >= BAY else 3
+    elif m < min_nb and patch_size >= YOUNG_PATCH:
+        tier = 1
+    return np.float32(st + w_nb * np.float32(m)) - np.float32(tier) * TIER
+
+
+@njit(cache=True)
+def _push(keys, cells, pos, size, cell, key):
+    keys[size] = key
+    cells[size] = cell
+    pos[cell] = size
+    _sift_up(keys, cells, pos, size)
+    return size + 1
+
+
+@njit(cache=True)
+def _remove(keys, cells, pos, size, i):
+    size -= 1
+    if i < size:
+        keys[i] = keys[size]
+        cells[i] = cells[size]
+        pos[cells[i]] = i
+        _sift_down(keys, cells, pos, i, size)
+        _sift_up(keys, cells, pos, i)
+    return size
+
+
+@njit(cache=True)
+def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_nb):
+    """Place up to ``target`` cells of ``code`` on free (0) eligible cells of ``lu`` in place.
+
+    ``seeds``: flat cell indices in order of preference; the first ``n_plant`` free eligible
+    ones start patches at once, the others when every patch has reached its size
+    (``quotas[i]`` cells for the i-th seed) or is enclosed. Cells of ``code`` already on the
+    map keep growing too, without a quota. Returns the number of cells placed."""
+    rows, cols = lu.shape
+    n = rows * cols
+    flat = lu.ravel()
+    st = static.ravel()
+    el = eligible.ravel()
+    keys = np.empty(n, np.float32)
+    cells = np.empty(n, np.int32)
+    pos = np.full(n, -1, np.int32)     # heap index; -1 never queued; -2 placed
+    patch = np.zeros(n, np.int32)      # patch of a placed or queued cell; 0 = what was there
+    same = np.zeros(n, np.uint8)       # same-use neighbours, kept up to date
+    psize = np.zeros(quotas.size + 1, np.int64)
+    pquota = np.empty(quotas.size + 1, np.int64)
+    pquota[0] = n
+    pquota[1:] = quotas
+    psize[0] = YOUNG_PATCH  # what was there is established
+    size = 0
+    placed = 0
+    n_patches = 0
+
+    existing = False
+    for cell in range(n):  # what is already there: its neighbour counts, then its frontier
+        if flat[cell] == code:
+            existing = True
+            r, c = cell // cols, cell % cols
+            for k in range(8):
+                rr = r + _OFFS_R[k]
+                cc = c + _OFFS_C[k]
+                if 0 <= rr < rows and 0 <= cc < cols:
+                    same[rr * cols + cc] += 1
+    if existing:
+        for cell in range(n):
+            if same[cell] > 0 and flat[cell] == FREE and el[cell]:
+                size = _push(keys, cells, pos, size, cell,
+                             _key(st[cell], w_nb, same[cell], min_nb, psize[0], pquota[0]))
+
+    next_seed = 0
+    while placed < target:
+        cell = -1
+        # bring the best frontier cell's key up to date (patch sizes change under it)
+        while size > 0:
+            top = cells[0]
+            p = patch[top]
+            k = _key(st[top], w_nb, same[top], min_nb, psize[p], pquota[p])
+            if k < keys[0]:
+                keys[0] = k
+                _sift_down(keys, cells, pos, 0, size)
+            else:
+                break
+        want_seed = n_patches < n_plant or size == 0 or keys[0] < PLANT_BELOW
+        if want_seed and n_patches < quotas.size:
+            while next_seed < seeds.size:
+                s = seeds[next_seed]
+                next_seed += 1
+                if flat[s] == FREE and el[s]:
+                    cell = s
+                    break
+        if cell >= 0:
+            n_patches += 1
+            if pos[cell] >= 0:  # it was on the frontier of another patch
+                size = _remove(keys, cells, pos, size, pos[cell])
+            patch[cell] = n_patches
+        elif size > 0:
+            cell = cells[0]
+            size = _remove(keys, cells, pos, size, 0)
+        else:
+            break  # nothing eligible is left
+        pos[cell] = -2
+        flat[cell] = code
+        p = patch[cell]
+        psize[p] += 1
+        placed += 1
+        r, c = cell // cols, cell % cols
+        for k in range(8):
+            rr = r + _OFFS_R[k]
+            cc = c + _OFFS_C[k]
+            if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
+                continue
+            nb = rr * cols + cc
+            same[nb] += 1
+            if flat[nb] != FREE or not el[nb]:
+                continue
+            if pos[nb] == -1:
+                patch[nb] = p
+                size = _push(keys, cells, pos, size, nb, _key(st[nb], w_nb, same[nb], min_nb, psize[p], pquota[p]))
+            else:
+                q = patch[nb]
+                keys[pos[nb]] = _key(st[nb], w_nb, same[nb], min_nb, psize[q], pquota[q])
+                _sift_up(keys, cells, pos, pos[nb])
+    return placed
+
+
+@njit(cache=True)
+def block_seeds(lu, static, eligible, block, noise):
+    """The best free eligible cell of each ``block`` x ``block`` tile, best tiles first: seeds
+    that are both suitable and spread over the grid (``noise`` per tile keeps the best tiles
+    from all lying side by side). Cells with room to grow (SEED_ROOM free eligible
+    neighbours) come first; the cramped ones after them, as a last resort."""
+    rows, cols = lu.shape
+    nbr = (rows + block - 1) // block
+    nbc = (cols + block - 1) // block
+    nb = nbr * nbc
+    best = np.full(2 * nb, -1, np.int64)  # [0, nb): with room; [nb, 2 nb): cramped
+    score = np.full(2 * nb, -np.inf, np.float32)
+    for r in range(rows):
+        br = r // block
+        for c in range(cols):
+            if lu[r, c] != FREE or not eligible[r, c]:
+                continue
+            b = br * nbc + c // block
+            v = static[r, c]
+            if v <= score[b] and v <= score[b + nb]:
+                continue  # beats neither best: no need to look at its room
+            room = 0
+            for k in range(8):
+                rr = r + _OFFS_R[k]
+                cc = c + _OFFS_C[k]
+                if 0 <= rr < rows and 0 <= cc < cols and lu[rr, cc] == FREE and eligible[rr, cc]:
+                    room += 1
+            if room < SEED_ROOM:
+                b += nb
+            if v > score[b]:
+                score[b] = v
+                best[b] = r * cols + c
+    for b in range(2 * nb):
+        score[b] += noise[b % noise.size]
+    out = np.empty(2 * nb, np.int64)
+    m = 0
+    for half in range(2):
+        part = score[half * nb:(half + 1) * nb]
+        for i in np.argsort(-part, kind="mergesort"):
+            if best[half * nb + i] >= 0:
+                out[m] = best[half * nb + i]
+                m += 1
+    return out[:m]
+
+
+# --- the baseline ---------------------------------------------------------------------------
+
+def allocation_order(counts: dict[str, int]) -> list[str]:
+    """PRIORITY, with the largest filler candidate moved to the end."""
+    filler = max(FILLER_CANDIDATES, key=lambda k: (counts.get(k, 0), -FILLER_CANDIDATES.index(k)))
+    return [k for k in PRIORITY if k != filler] + [filler]
+
+
+def eligibility(key: str, ch: Characteristics, interval: dict, tree_line: float, relaxed: set[str]) -> np.ndarray:
+    """Cells inside the land use's suitability intervals, less those already relaxed."""
+    if "all" in relaxed:
+        return np.ones(ch.elevation.shape, bool)
+    ok = np.ones(ch.elevation.shape, bool)
+    limits = (("max_distance", ch.distance), ("max_height_difference", ch.height_difference),
+              ("max_slope", ch.slope))
+    for name, values in limits:
+        if interval.get(name) is not None and name not in relaxed:
+            ok &= values <= interval[name]
+    if key == "forest" and "tree_line" not in relaxed:
+        ok &= ch.elevation <= tree_line
+    return ok
+
+
+def place(lu: np.ndarray, key: str, count: int, ch: Characteristics, plan, static: np.ndarray,
+          rng: np.random.Generator, *, seeds: np.ndarray | None = None,
+          restrict: np.ndarray | None = None, notes: list[str], what: str = "") -> int:
+    """Grow ``count`` cells of land use ``key`` on the free cells of ``lu``, relaxing its
+    intervals in RELAXATION_ORDER when they leave too few cells. ``restrict`` limits the
+    cells it may take at all (policy cases: the released cells)."""
+    code = CODES[key]
+    interval = plan.intervals[key]
+    w_nb = np.float32(neighbour_weight(plan.controllers[key]))
+    min_nb = int(interval["min_neighbours"] or 0)
+    patch_cells = max(1.0, interval["patch_ha"] * 1e4 / (plan.cellsize ** 2))
+    n_plant = max(1, int(round(count / patch_cells)))
+    block = max(2, int(np.sqrt(patch_cells)))
+    relaxed: set[str] = set()
+    placed = 0
+    steps = [None, *RELAXATION_ORDER]
+    for step in steps:
+        if step is not None:
+            if step != "all" and not _applies(step, key, interval):
+                continue
+            relaxed.add(step)
+            notes.append(f"{what}{key}: {count - placed} of {count} cells did not fit its intervals; "
+                         f"relaxed {_describe(step, interval, plan)}")
+        eligible = eligibility(key, ch, interval, plan.spec.tree_line, relaxed)
+        if restrict is not None:
+            eligible &= restrict
+        while placed < count:  # fresh seeds until the intervals leave no free cell
+            order = block_seeds(lu, static, eligible, block, seed_noise(lu.shape, block, rng))
+            if seeds is not None and step is None and placed == 0:
+                order = np.concatenate([seeds.astype(np.int64), order])
+                n_first = max(n_plant, seeds.size)
+            else:
+                n_first = n_plant if placed == 0 else 0
+            quotas = patch_quotas(order.size, patch_cells, rng)
+            got = grow(lu, np.uint8(code), static, eligible, count - placed, order, n_first, quotas, w_nb, min_nb)
+            placed += got
+            if got == 0:
+                break
+        if placed >= count:
+            break
+    return placed
+
+
+def seed_noise(shape: tuple[int, int], block: int, rng: np.random.Generator) -> np.ndarray:
+    tiles = -(-shape[0] // block) * -(-shape[1] // block)
+    return (rng.random(tiles, dtype=np.float32) * np.float32(SEED_RANDOMNESS))
+
+
+def patch_quotas(count: int, patch_cells: float, rng: np.random.Generator) -> np.ndarray:
+    """Sizes of the patches to grow: log-normal around ``patch_cells``; real patches vary."""
+    return np.maximum(1, np.round(patch_cells * rng.lognormal(0.0, PATCH_SPREAD, count))).astype(np.int64)
+
+
+def _applies(step: str, key: str, interval: dict) -> bool:
+    if step == "tree_line":
+        return key == "forest"
+    return interval.get(step) is not None
+
+
+def _describe(step: str, interval: dict, plan) -> str:
+    if step == "tree_line":
+        return f"tree line ({plan.spec.tree_line:g} m)"
+    if step == "all":
+        return "all intervals (any free cell)"
+    unit = {"max_slope": " deg", "max_distance": " m", "max_height_difference": " m"}[step]
+    return f"{step} ({interval[step]:g}{unit})"
+
+
+def distribute_baseline(counts: dict[str, int], suit: Suitability, centres: np.ndarray, plan,
+                        rng: np.random.Generator, notes: list[str]) -> np.ndarray:
+    """The baseline land-use map (uint8 codes) holding exactly ``counts`` cells per land use."""
+    ch = suit.ch
+    shape = ch.elevation.shape
+    lu = np.zeros(shape, np.uint8)
+    order = allocation_order(counts)
+    tree_line = plan.spec.tree_line
+    above = ch.elevation > tree_line
+    centre_cells = (centres[:, 0].astype(np.int64) * shape[1] + centres[:, 1])
+    for i, key in enumerate(order):
+        count = counts.get(key, 0)
+        if count == 0:
+            continue
+        if i == len(order) - 1:  # the filler takes what is left
+            if key == "forest":
+                left = _clear_above_tree_line(lu, above, suit)
+                if left:
+                    notes.append(f"forest: {left} cells above the tree line ({tree_line:g} m): "
+                                 "no other land use was left to take them")
+            lu[lu == FREE] = CODES[key]
+            continue
+        static = suit.static(key)
+        if key in ALPINE and "forest" in order[i + 1:] and above.any():
+            static = static + above.astype(np.float32)  # alpine cells first while forest waits
+        if key == "open_spaces" and not above.any():
+            # no ground above the tree line: no pattern, equal chances everywhere (report)
+            static = rng.random(shape, dtype=np.float32)
+        place(lu, key, count, ch, plan, static, rng,
+              seeds=centre_cells if key == "artificial_surfaces" else None, notes=notes)
+    return lu
+
+
+def _clear_above_tree_line(lu: np.ndarray, above: np.ndarray, suit: Suitability) -> int:
+    """Before forest fills the rest: free cells above the tree line swap with the least
+    suitable cells of the alpine land uses below it (counts stay). Returns what is left."""
+    free_above = np.flatnonzero((lu == FREE).ravel() & above.ravel())
+    if free_above.size == 0:
+        return 0
+    flat = lu.ravel()
+    below = ~above.ravel()
+    for key in ALPINE:
+        if free_above.size == 0:
+            break
+        cells = np.flatnonzero((flat == CODES[key]) & below)
+        take = min(cells.size, free_above.size)
+        if take == 0:
+            continue
+        worst = cells[np.argsort(suit.static(key).ravel()[cells], kind="stable")[:take]]
+        flat[worst] = FREE
+        flat[free_above[:take]] = CODES[key]
+        free_above = free_above[take:]
+    return int(free_above.size)
+
+
+# --- sub-land-uses --------------------------------------------------------------------------
+
+#: Field layout for crops: strips FIELD_WIDTH x FIELD_LENGTH cells, oriented per region of
+#: about FIELD_REGION_CELLS cells (a Voronoi tessellation with one direction per tile).
+FIELD_WIDTH, FIELD_LENGTH, FIELD_REGION_CELLS = 4, 14, 4000
+
+
+def field_ids(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """A random rank per cell that is the same within a field strip: crops fill whole fields."""
+    rows, cols = shape
+    n_regions = max(1, rows * cols // FIELD_REGION_CELLS)
+    pr, pc = rng.random(n_regions) * rows, rng.random(n_regions) * cols
+    angle = rng.random(n_regions) * np.pi
+    from scipy.spatial import cKDTree
+    rr, cc = np.mgrid[0:rows, 0:cols]
+    _, region = cKDTree(np.stack([pr, pc], 1)).query(np.stack([rr.ravel(), cc.ravel()], 1))
+    region = region.reshape(shape)
+    a = angle[region]
+    u = np.floor((rr * np.cos(a) + cc * np.sin(a)) / FIELD_WIDTH).astype(np.int64)
+    v = np.floor((-rr * np.sin(a) + cc * np.cos(a)) / FIELD_LENGTH).astype(np.int64)
+    field = (region.astype(np.int64) * 1_000_003 + u * 7919 + v) & 0x7FFFFFFF
+    _, inverse = np.unique(field, return_inverse=True)
+    ranks = rng.permutation(inverse.max() + 1)
+    return ranks[inverse.reshape(shape)]
+
+
+def distribute_subs(lu: np.ndarray, weights: dict[str, dict[str, float]], dem: np.ndarray,
+                    fields: np.ndarray | None) -> np.ndarray:
+    """The sub-land-use map (uint16): inside each land use, its sub-land-uses by their weights,
+    exact to the cell by largest remainder. Crops fill whole fields in random field order;
+    forest types follow height (conifer highest, then mixed, broadleaved lowest)."""
+    sub = (lu.astype(np.uint16) * 100)
+    for key in KEYS:
+        w = weights.get(key) or {key: 1.0}
+        if len(w) == 1:
+            sub[lu == CODES[key]] = SUB_BY_KEY[next(iter(w))].code
+            continue
+        cells = np.flatnonzero(lu.ravel() == CODES[key])
+        if key == "forest":
+            order = cells[np.argsort(-dem.ravel()[cells], kind="stable")]
+            names = sorted(w, key=lambda s: _FOREST_HEIGHT_ORDER.get(s, 1))
+        else:
+            order = cells[np.argsort(fields.ravel()[cells], kind="stable")]
+            names = sorted(w, key=lambda s: SUB_BY_KEY[s].code)
+        counts = largest_remainder({s: w[s] for s in names}, cells.size)
+        start = 0
+        flat = sub.ravel()
+        for s in names:
+            flat[order[start:start + counts[s]]] = SUB_BY_KEY[s].code
+            start += counts[s]
+    return sub
+
+
+_FOREST_HEIGHT_ORDER = {"conifer": 0, "mixed_forest": 1, "forest": 1, "broadleaved": 2}
+
+
+def largest_remainder(shares: dict[str, float], total: int) -> dict[str, int]:
+    """Integer counts proportional to ``shares`` that sum to ``total`` exactly (Hamilton)."""
+    s = sum(shares.values())
+    if total == 0 or s <= 0:
+        return {k: 0 for k in shares}
+    raw = {k: v / s * total for k, v in shares.items()}
+    counts = {k: int(np.floor(v)) for k, v in raw.items()}
+    left = total - sum(counts.values())
+    for k in sorted(raw, key=lambda k: (-(raw[k] - counts[k]), list(shares).index(k)))[:left]:
+        counts[k] += 1
+    return counts
+
+
+def label_of(key: str) -> str:
+    return BY_KEY[key].label

@@ -1,0 +1,177 @@
+"""ESRI ASCII grids (AAIGrid): the 3DLG's output format, readable by ArcGIS, R and GDAL.
+
+Header ``ncols, nrows, xllcorner, yllcorner, cellsize, NODATA_value``, then rows from north to
+south. Land-use grids hold the integer codes of engine.landuse; the DEM holds metres with two
+decimals. Each grid gets a ``.prj`` sidecar in ETRS89-LAEA (EPSG:3035).
+
+Where a landscape lies: a spec's ``location`` (WGS84 lat/lon) is the centre of the grid; it is
+projected to EPSG:3035 (ellipsoidal Lambert azimuthal equal-area, Snyder 1987, eq. 24-3 ff.)
+and the lower-left corner snapped to whole cells.
+"""
+from __future__ import annotations
+
+import io
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import GridError
+from .landuse import NODATA
+
+#: OGC WKT 1 of EPSG:3035 with its authority codes, so that GDAL recognises the CRS.
+PRJ_WKT = (
+    'PROJCS["ETRS89-extended / LAEA Europe",GEOGCS["ETRS89",DATUM["European_Terrestrial_Reference_System_1989",'
+    'SPHEROID["GRS 1980",6378137,298.257222101,AUTHORITY["EPSG","7019"]],AUTHORITY["EPSG","6258"]],'
+    'PRIMEM["Greenwich",0,AUTHORITY["EPSG","8901"]],UNIT["degree",0.0174532925199433,AUTHORITY["EPSG","9122"]],'
+    'AUTHORITY["EPSG","4258"]],PROJECTION["Lambert_Azimuthal_Equal_Area"],PARAMETER["latitude_of_center",52],'
+    'PARAMETER["longitude_of_center",10],PARAMETER["false_easting",4321000],PARAMETER["false_northing",3210000],'
+    'UNIT["metre",1,AUTHORITY["EPSG","9001"]],AXIS["Northing",NORTH],AXIS["Easting",EAST],AUTHORITY["EPSG","3035"]]'
+)
+
+_A = 6378137.0                 # GRS 1980
+_F = 1 / 298.257222101
+_E2 = _F * (2 - _F)
+_E = math.sqrt(_E2)
+_LAT0, _LON0 = math.radians(52.0), math.radians(10.0)
+_FE, _FN = 4321000.0, 3210000.0
+
+
+def _q(phi: float) -> float:
+    s = math.sin(phi)
+    return (1 - _E2) * (s / (1 - _E2 * s * s) - (1 / (2 * _E)) * math.log((1 - _E * s) / (1 + _E * s)))
+
+
+def laea_forward(lat: float, lon: float) -> tuple[float, float]:
+    """WGS84/ETRS89 degrees -> EPSG:3035 (easting, northing) in metres."""
+    phi, lam = math.radians(lat), math.radians(lon)
+    qp = _q(math.pi / 2)
+    beta = math.asin(_q(phi) / qp)
+    beta0 = math.asin(_q(_LAT0) / qp)
+    rq = _A * math.sqrt(qp / 2)
+    d = _A * math.cos(_LAT0) / math.sqrt(1 - _E2 * math.sin(_LAT0) ** 2) / (rq * math.cos(beta0))
+    b = rq * math.sqrt(2 / (1 + math.sin(beta0) * math.sin(beta)
+                            + math.cos(beta0) * math.cos(beta) * math.cos(lam - _LON0)))
+    x = _FE + b * d * math.cos(beta) * math.sin(lam - _LON0)
+    y = _FN + (b / d) * (math.cos(beta0) * math.sin(beta)
+                         - math.sin(beta0) * math.cos(beta) * math.cos(lam - _LON0))
+    return x, y
+
+
+def lower_left(lat: float, lon: float, shape: tuple[int, int], cellsize: float) -> tuple[float, float]:
+    """Lower-left corner of a grid centred on (lat, lon), on whole cells of EPSG:3035."""
+    x, y = laea_forward(lat, lon)
+    rows, cols = shape
+    return (round((x - cols * cellsize / 2) / cellsize) * cellsize,
+            round((y - rows * cellsize / 2) / cellsize) * cellsize)
+
+
+@dataclass(frozen=True)
+class Header:
+    ncols: int
+    nrows: int
+    xllcorner: float
+    yllcorner: float
+    cellsize: float
+    nodata: float = NODATA
+
+
+def to_ascii(values: np.ndarray, header: Header, decimals: int | None = None) -> str:
+    """The grid as AAIGrid text. Integers as they are; floats with ``decimals`` digits."""
+    out = io.StringIO()
+    out.write(f"ncols {header.ncols}\nnrows {header.nrows}\n"
+              f"xllcorner {header.xllcorner:.3f}\nyllcorner {header.yllcorner:.3f}\n"
+              f"cellsize {header.cellsize:g}\nNODATA_value {header.nodata:g}\n")
+    if decimals is None:
+        for row in values.astype(np.int64).tolist():
+            out.write(" ".join(map(str, row)))
+            out.write("\n")
+    else:
+        fmt = f"{{:.{decimals}f}}".format
+        for row in np.round(values.astype(np.float64), decimals).tolist():
+            out.write(" ".join(map(fmt, row)))
+            out.write("\n")
+    return out.getvalue()
+
+
+def write_grid(path: str | os.PathLike, values: np.ndarray, header: Header, decimals: int | None = None) -> Path:
+    """Write ``path`` (.asc) and its ``.prj``; each atomically (temp file, then rename)."""
+    path = Path(path)
+    atomic_write(path, to_ascii(values, header, decimals))
+    atomic_write(path.with_suffix(".prj"), PRJ_WKT + "\n")
+    return path
+
+
+def atomic_write(path: Path, data: str | bytes) -> None:
+    """Write a temporary file beside ``path``, then rename it: never a torn file."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data.encode("utf-8") if isinstance(data, str) else data)
+    os.replace(tmp, path)
+
+
+_KEYS = ("ncols", "nrows", "xllcorner", "yllcorner", "cellsize", "nodata_value")
+
+
+def parse_ascii(text: str, name: str = "grid") -> tuple[np.ndarray, Header]:
+    """Read AAIGrid text -> (float64 values with NaN for NODATA, header). GridError on bad input."""
+    head: dict[str, float] = {}
+    lines = text.splitlines()
+    i = 0
+    while i < len(lines) and len(head) < 6:
+        parts = lines[i].split()
+        if not parts:
+            i += 1
+            continue
+        key = parts[0].lower()
+        if key in ("xllcenter", "yllcenter"):
+            key = key.replace("center", "corner") + "*"
+        if key.rstrip("*") not in _KEYS:
+            break
+        if len(parts) != 2:
+            raise GridError((f"{name}.header", f"line {i + 1}: expected '<key> <value>'"))
+        try:
+            head[key] = float(parts[1])
+        except ValueError:
+            raise GridError((f"{name}.{key.rstrip('*')}", f"not a number: {parts[1]!r}")) from None
+        i += 1
+    for key in ("ncols", "nrows", "cellsize"):
+        if key not in head:
+            raise GridError((f"{name}.header", f"missing {key}"))
+    ncols, nrows, cellsize = int(head["ncols"]), int(head["nrows"]), head["cellsize"]
+    if ncols < 3 or nrows < 3 or ncols != head["ncols"] or nrows != head["nrows"]:
+        raise GridError((f"{name}.header", "ncols and nrows must be whole numbers >= 3"))
+    if not cellsize > 0:
+        raise GridError((f"{name}.cellsize", "must be > 0"))
+    corner = []
+    for axis in ("x", "y"):
+        if f"{axis}llcorner" in head:
+            corner.append(head[f"{axis}llcorner"])
+        elif f"{axis}llcorner*" in head:  # given as the centre of the lower-left cell
+            corner.append(head[f"{axis}llcorner*"] - cellsize / 2)
+        else:
+            raise GridError((f"{name}.header", f"missing {axis}llcorner"))
+    xll, yll = corner
+    nodata = head.get("nodata_value", NODATA)
+    try:
+        values = np.array(" ".join(lines[i:]).split(), dtype=np.float64)
+    except ValueError:
+        raise GridError((f"{name}.values", "values must be numbers")) from None
+    if values.size != ncols * nrows:
+        raise GridError((f"{name}.values", f"expected {nrows} x {ncols} = {ncols * nrows} values, "
+                                           f"found {values.size}"))
+    values = values.reshape(nrows, ncols)
+    values[values == nodata] = np.nan
+    return values, Header(ncols, nrows, xll, yll, cellsize, nodata)
+
+
+def read_grid(path: str | os.PathLike) -> tuple[np.ndarray, Header]:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="ascii", errors="strict")
+    except FileNotFoundError:
+        raise GridError((str(path), "no such file")) from None
+    except (UnicodeDecodeError, OSError) as e:
+        raise GridError((str(path), f"cannot read as ASCII text: {e}")) from None
+    return parse_ascii(text, path.name)

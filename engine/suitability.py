@@ -1,0 +1,228 @@
+"""Cell characteristics and suitability (the report's Definitions 1-4 and Axioms 1-3).
+
+Per cell: Euclidean distance to the nearest developing centre (m), slope from the Moore
+range-one neighbourhood (degrees), height difference to the nearest centre (m), elevation (m),
+and the count of range-one neighbours of the same land use. Each characteristic maps linearly
+onto [0, 1/k] over all cells of the grid (Axiom 1: min -> 1/k, max -> 0; reversed where more is
+better); a land use's weights sum to k (Definition 4), so total suitability lies in [0, 1] and
+ranks the cells (Axiom 3). The neighbour count changes while land uses are placed, so it is
+added inside the growth kernel (engine.distribute); everything else is computed here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from scipy.ndimage import distance_transform_edt
+
+from .landuse import CODES, KEYS
+from .spec import CHARACTERISTICS
+from .terrain import fbm
+
+K = len(CHARACTERISTICS)
+#: Developing centres keep this far (fraction of the grid side) from its border: a town cut
+#: in half by the edge of the 5 km window reads as a glitch.
+CENTRE_MARGIN = 0.08
+CENTRE_MAX_SLOPE = 8.0  # degrees: towns grow from flat ground
+CELLS_PER_CENTRE = 1500  # default: one developing centre per 60 ha of artificial surfaces
+
+
+@njit(cache=True)
+def slope_degrees(dem, cellsize):
+    """Slope (degrees) by Horn's method over the Moore range-one neighbourhood; the border
+    repeats its nearest row or column."""
+    rows, cols = dem.shape
+    out = np.empty((rows, cols), np.float32)
+    f = 1.0 / (8.0 * cellsize)
+    deg = 180.0 / np.pi
+    for r in range(rows):
+        r0 = max(r - 1, 0)
+        r1 = min(r + 1, rows - 1)
+        for c in range(cols):
+            c0 = max(c - 1, 0)
+            c1 = min(c + 1, cols - 1)
+            dzdx = ((dem[r0, c1] + 2.0 * dem[r, c1] + dem[r1, c1])
+                    - (dem[r0, c0] + 2.0 * dem[r, c0] + dem[r1, c0])) * f
+            dzdy = ((dem[r1, c0] + 2.0 * dem[r1, c] + dem[r1, c1])
+                    - (dem[r0, c0] + 2.0 * dem[r0, c] + dem[r0, c1])) * f
+            out[r, c] = np.arctan(np.sqrt(dzdx * dzdx + dzdy * dzdy)) * deg
+    return out
+
+
+def default_centre_count(artificial_cells: int) -> int:
+    return max(1, int(round(artificial_cells / CELLS_PER_CENTRE)))
+
+
+def developing_centres(dem: np.ndarray, slope: np.ndarray, count: int, isoline: tuple[float, float],
+                       rng: np.random.Generator) -> tuple[np.ndarray, list[str]]:
+    """(count, 2) cells (row, col) for the developing centres, inside the isoline range, on
+    flat ground, spread apart; and notes on any rule that had to give way."""
+    rows, cols = dem.shape
+    notes: list[str] = []
+    margin = int(CENTRE_MARGIN * min(rows, cols))
+    inner = np.zeros(dem.shape, bool)
+    inner[margin:rows - margin, margin:cols - margin] = True
+    within = (dem >= isoline[0]) & (dem <= isoline[1])
+    for mask, note in ((within & inner & (slope <= CENTRE_MAX_SLOPE), None),
+                       (within & inner, f"developing centres: no flat cell (<= {CENTRE_MAX_SLOPE} deg) "
+                                        "inside the isoline range; slope ignored"),
+                       (inner, "developing centres: no cell inside the isoline range "
+                               f"[{isoline[0]:g}, {isoline[1]:g}] m; isoline ignored")):
+        candidates = np.flatnonzero(mask)
+        if candidates.size:
+            if note:
+                notes.append(note)
+            break
+    if not candidates.size:
+        candidates = np.arange(dem.size)
+    # a random sample of candidates, flattest first, then spaced greedily
+    sample = rng.choice(candidates, size=min(candidates.size, 64 * count + 64), replace=False)
+    sample = sample[np.argsort(slope.ravel()[sample] + rng.random(sample.size) * CENTRE_MAX_SLOPE,
+                               kind="stable")]
+    chosen = _spaced(sample.astype(np.int64), cols, count, 0.6 * min(rows, cols) / np.sqrt(count))
+    centres = np.stack([chosen // cols, chosen % cols], axis=1).astype(np.int32)
+    return centres, notes
+
+
+@njit(cache=True)
+def _spaced(cells, cols, count, spacing):
+    """The first ``count`` of ``cells`` (in order) that keep ``spacing`` cells apart; the
+    spacing shrinks when there is not room enough."""
+    chosen = np.empty(count, np.int64)
+    taken = np.zeros(cells.size, np.bool_)
+    m = 0
+    while m < count:
+        for i in range(cells.size):
+            if m == count:
+                break
+            if taken[i]:
+                continue
+            r, c = cells[i] // cols, cells[i] % cols
+            ok = True
+            for j in range(m):
+                dr = r - chosen[j] // cols
+                dc = c - chosen[j] % cols
+                if dr * dr + dc * dc < spacing * spacing:
+                    ok = False
+                    break
+            if ok:
+                chosen[m] = cells[i]
+                taken[i] = True
+                m += 1
+        if spacing < 1.0:  # fewer candidates than centres: centres may share a cell
+            for i in range(m, count):
+                chosen[i] = cells[i % cells.size]
+            m = count
+        spacing *= 0.7
+    return chosen
+
+
+@dataclass
+class Characteristics:
+    """The static characteristics of every cell (Definition 1: ch_1..ch_3, elevation, site)."""
+    distance: np.ndarray           # m to the nearest developing centre
+    slope: np.ndarray              # degrees
+    height_difference: np.ndarray  # |z - z(nearest centre)|, m
+    elevation: np.ndarray          # m
+    site: dict[str, np.ndarray]    # land use -> site quality in [0, 1]
+
+    def get(self, name: str, land_use: str) -> np.ndarray:
+        return self.site[land_use] if name == "site" else getattr(self, name)
+
+
+SITE_ROUGHNESS = 0.7  # rougher than terrain: soils and ownership change over a few fields
+
+
+def site_fields(shape: tuple[int, int], rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """One site-quality field per land use: the eight rotations and mirrorings of a square
+    fractal field, each a different pattern, from two fields instead of nine."""
+    side = max(shape)
+    fields = []
+    while len(fields) < len(KEYS):
+        f = fbm((side, side), SITE_ROUGHNESS, rng)
+        for k in range(8):
+            g = np.rot90(f if k < 4 else f.T, k % 4)
+            fields.append(np.ascontiguousarray(g[: shape[0], : shape[1]]))
+    return dict(zip(KEYS, fields))
+
+
+def characteristics(dem: np.ndarray, slope: np.ndarray, centres: np.ndarray, cellsize: float,
+                    rng: np.random.Generator) -> Characteristics:
+    mask = np.ones(dem.shape, bool)
+    mask[centres[:, 0], centres[:, 1]] = False
+    dist, (ir, ic) = distance_transform_edt(mask, sampling=cellsize, return_indices=True)
+    hdiff = np.abs(dem - dem[ir, ic])
+    site = site_fields(dem.shape, rng)
+    return Characteristics(dist.astype(np.float32), slope, hdiff.astype(np.float32),
+                           dem.astype(np.float32), site)
+
+
+def linear_map(values: np.ndarray, direction: int) -> np.ndarray:
+    """Axiom 1: map a characteristic over all cells onto [0, 1/k]; min -> 1/k for
+    direction -1 (less is better), max -> 1/k for direction +1."""
+    lo, hi = float(values.min()), float(values.max())
+    if hi <= lo:
+        return np.full(values.shape, 1.0 / K, np.float32)
+    t = (values - np.float32(lo)) * np.float32(1.0 / ((hi - lo) * K))
+    return t if direction > 0 else np.float32(1.0 / K) - t
+
+
+class Suitability:
+    """Static suitability per land use (Definition 4 without the neighbour term, which
+    changes as land uses are placed), computed once per landscape and shared by the
+    baseline and every policy case; plus a small random jitter for ragged, natural edges."""
+
+    def __init__(self, ch: Characteristics, controllers: dict, directions: dict, jitter: np.ndarray):
+        self.ch, self.controllers, self.directions, self.jitter = ch, controllers, directions, jitter
+        self._maps: dict[tuple[str, str, int], np.ndarray] = {}
+        self._static: dict[str, np.ndarray] = {}
+
+    def _map(self, name: str, key: str, direction: int) -> np.ndarray:
+        ident = (name, key if name == "site" else "", direction)
+        if ident not in self._maps:
+            self._maps[ident] = linear_map(self.ch.get(name, key), direction)
+        return self._maps[ident]
+
+    def static(self, key: str) -> np.ndarray:
+        """Sum of weight * S over the static characteristics, in [0, 1 - w_neighbours / k]."""
+        if key not in self._static:
+            weights, dirs = self.controllers[key], self.directions[key]
+            total = self.jitter.copy()
+            for name in CHARACTERISTICS:
+                if name != "neighbours" and weights[name] != 0:
+                    total += np.float32(weights[name]) * self._map(name, key, dirs[name])
+            self._static[key] = total
+        return self._static[key]
+
+
+def neighbour_weight(weights: dict[str, float]) -> float:
+    """Suitability added per same-use range-one neighbour (S maps 0..8 onto [0, 1/k])."""
+    return weights["neighbours"] / (8.0 * K)
+
+
+@njit(cache=True)
+def count_neighbours(landuse, code):
+    """Range-one Moore neighbours of each cell that hold ``code``."""
+    rows, cols = landuse.shape
+    out = np.zeros((rows, cols), np.uint8)
+    for r in range(rows):
+        for c in range(cols):
+            m = 0
+            for dr in range(-1, 2):
+                rr = r + dr
+                if rr < 0 or rr >= rows:
+                    continue
+                for dc in range(-1, 2):
+                    cc = c + dc
+                    if (dr != 0 or dc != 0) and 0 <= cc < cols and landuse[rr, cc] == code:
+                        m += 1
+            out[r, c] = m
+    return out
+
+
+def total_suitability(suit: Suitability, key: str, landuse: np.ndarray) -> np.ndarray:
+    """Definition 4 in full, for land use ``key`` on the map ``landuse``."""
+    nb = count_neighbours(landuse, np.uint8(CODES[key])).astype(np.float32)
+    w = np.float32(neighbour_weight(suit.controllers[key]))
+    return suit.static(key) + w * nb

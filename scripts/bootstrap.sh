@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Shared by scripts/run and scripts/test: system packages (Debian), then a Python 3.11
+# virtualenv in .venv with the project installed. Idempotent and quick when all is there.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+need=()
+have_pkg() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
+# EGL + Mesa's llvmpipe for headless OpenGL; libgomp1 for numba's threading layer.
+for p in libegl1 libgl1-mesa-dri libgomp1 ca-certificates; do have_pkg "$p" || need+=("$p"); done
+PY=""
+for c in python3.11 python3; do
+  if command -v "$c" >/dev/null && "$c" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then PY=$(command -v "$c"); break; fi
+done
+if [ -z "$PY" ]; then need+=(python3 python3-venv python3-dev); fi
+if [ -n "$PY" ] && ! "$PY" -c 'import venv, ensurepip' 2>/dev/null; then need+=(python3-venv); fi
+if [ ${#need[@]} -gt 0 ] && command -v apt-get >/dev/null; then
+  SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  echo "bootstrap: installing ${need[*]}" >&2
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need[@]}" >/dev/null
+fi
+if [ -z "$PY" ]; then
+  for c in python3.11 python3; do
+    if command -v "$c" >/dev/null && "$c" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then PY=$(command -v "$c"); break; fi
+  done
+fi
+if [ -z "$PY" ]; then
+  echo "bootstrap: Python 3.11 is required (spyne 2.14 imports on 3.11 only); Debian 12 ships it as python3" >&2
+  exit 1
+fi
+
+extras="${1:-}"
+stamp=".venv/.installed${extras:+-$extras}"
+if [ ! -x .venv/bin/python ]; then "$PY" -m venv .venv; fi
+if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
+  .venv/bin/python -m pip install -q --upgrade pip
+  .venv/bin/python -m pip install -q -e ".${extras:+[$extras]}"
+  touch "$stamp"
+fi

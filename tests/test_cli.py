@@ -1,0 +1,130 @@
+"""`siat generate` as a user runs it: a real process, real files, clear errors."""
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rasterio
+
+from engine.landuse import CODES
+
+SIAT = [sys.executable, "-m", "app.cli"]
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*args, cwd=ROOT):
+    return subprocess.run([*SIAT, *args], cwd=cwd, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONHASHSEED": "random"})
+
+
+def digest(folder: Path) -> dict[str, str]:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
+
+
+@pytest.mark.parametrize("region", ["RO024", "MT00", "DE14", "SE061"])
+def test_generate_each_preset_writes_exact_grids(tmp_path, region):
+    r = run("generate", "--region", region, "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    names = {p.name for p in tmp_path.iterdir()}
+    for layer in ("dem", "baseline", "CAP209", "CAP209-changes", "CAP219", "CAP219-changes", "baseline-sub"):
+        assert f"{layer}.asc" in names and f"{layer}.prj" in names
+    assert {"report.json", "preview.png"} <= names
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["codes"] == CODES
+    for scenario in ("baseline", "CAP209", "CAP219"):
+        with rasterio.open(tmp_path / f"{scenario}.asc") as ds:
+            data = ds.read(1)
+        got = {k: int(np.count_nonzero(data == c)) for k, c in CODES.items()}
+        assert got == report["scenarios"][scenario]["requested_cells"] == report["scenarios"][scenario]["realized_cells"]
+
+
+def test_two_processes_write_identical_files(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert run("generate", "--region", "DE14", "--seed", "11", "--out", str(a)).returncode == 0
+    assert run("generate", "--region", "DE14", "--seed", "11", "--out", str(b)).returncode == 0
+    assert digest(a) == digest(b)
+
+
+def test_spec_file_and_overrides(tmp_path):
+    spec = {"region": "X1", "name": "hand-written", "n": 6, "seed": 2,
+            "elevation": {"lowland": 1.0},
+            "scenarios": {"baseline": {"arable_land": 50, "forest": 30, "pastures": 20, "artificial_surfaces": 0,
+                                       "permanent_crops": 0, "open_spaces": 0, "water_bodies": 0,
+                                       "semi_natural_vegetation": 0, "shrubs_herbaceous": 0}}}
+    f = tmp_path / "spec.json"
+    f.write_text(json.dumps(spec))
+    r = run("generate", "--spec", str(f), "--n", "5", "--out", str(tmp_path / "o"))
+    assert r.returncode == 0, r.stderr
+    with rasterio.open(tmp_path / "o" / "dem.asc") as ds:
+        assert ds.shape == (33, 33)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--region", "XX"], "region: unknown preset"),
+    (["--region", "DE14", "--n", "13"], "n: Input should be less than or equal to 11"),
+    ([], "give exactly one of --region CODE or --spec FILE.json"),
+    (["--spec", "/no/such.json"], "no such file"),
+])
+def test_errors_exit_non_zero_with_message_on_stderr(tmp_path, args, words):
+    r = run("generate", *args, "--out", str(tmp_path))
+    assert r.returncode != 0
+    assert words in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bad_json_spec(tmp_path):
+    f = tmp_path / "bad.json"
+    f.write_text("{not json")
+    r = run("generate", "--spec", str(f), "--out", str(tmp_path))
+    assert r.returncode == 2 and "not valid JSON" in r.stderr
+
+
+def test_batch_with_progress(tmp_path):
+    r = run("generate", "--region", "MT00", "--seeds", "1,2", "--n", "5", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "MT00" / "seed-1" / "baseline.asc").exists()
+    assert (tmp_path / "MT00" / "seed-2" / "baseline.asc").exists()
+    assert "generating" in r.stderr
+
+
+def test_external_grids_replace_generated_ones(tmp_path):
+    """The report's "part of a modelling system" mode: a DEM and a land-use grid from
+    another model; the policy case is derived from that baseline."""
+    rows, cols = 40, 50
+    yy, xx = np.mgrid[0:rows, 0:cols]
+    dem = 300 + 2.0 * xx + 30 * np.sin(yy / 6)
+    lu = np.full((rows, cols), CODES["arable_land"])
+    lu[:, 35:] = CODES["forest"]
+    lu[:8, :10] = CODES["artificial_surfaces"]
+    hdr = "ncols {c}\nnrows {r}\nxllcorner 4300000\nyllcorner 2900000\ncellsize 25\nNODATA_value -9999\n".format(c=cols, r=rows)
+    (tmp_path / "dem.asc").write_text(hdr + "\n".join(" ".join(f"{v:.2f}" for v in row) for row in dem))
+    (tmp_path / "lu.asc").write_text(hdr + "\n".join(" ".join(str(v) for v in row) for row in lu))
+    base = {k: 0 for k in CODES}
+    policy = dict(base, arable_land=60, forest=30, artificial_surfaces=4, shrubs_herbaceous=6)
+    spec = {"region": "EXT", "scenarios": {"baseline": {}, "P1": policy}}
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    r = run("generate", "--spec", str(tmp_path / "spec.json"), "--dem", str(tmp_path / "dem.asc"),
+            "--landuse", str(tmp_path / "lu.asc"), "--out", str(tmp_path / "o"))
+    assert r.returncode == 0, r.stderr
+    with rasterio.open(tmp_path / "o" / "baseline.asc") as ds:
+        np.testing.assert_array_equal(ds.read(1), lu)
+        assert ds.transform.c == 4300000 and ds.transform.a == 25
+    with rasterio.open(tmp_path / "o" / "dem.asc") as ds:
+        np.testing.assert_allclose(ds.read(1), dem, atol=0.006)
+    with rasterio.open(tmp_path / "o" / "P1.asc") as ds:
+        p1 = ds.read(1)
+    assert np.count_nonzero(p1 == CODES["shrubs_herbaceous"]) == 120  # 6 % of 2000
+    changed = p1 != lu
+    assert set(np.unique(lu[changed])) <= {CODES["arable_land"], CODES["forest"], CODES["artificial_surfaces"]}
+
+
+def test_external_grid_errors(tmp_path):
+    (tmp_path / "lu.asc").write_text("ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 20\n1 2 3\n4 5 6\n7 8 42\n")
+    (tmp_path / "s.json").write_text(json.dumps({"region": "E", "elevation": {"hills": 1},
+                                                 "scenarios": {"baseline": {}}}))
+    r = run("generate", "--spec", str(tmp_path / "s.json"), "--landuse", str(tmp_path / "lu.asc"),
+            "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "baseline" in r.stderr and "42" in r.stderr
