@@ -1,0 +1,350 @@
+"""The render and landscape cache: keys, memory / disk / Redis stores, layering and single flight.
+
+Values are opaque bytes (JPEG, PNG, grid text, serialised landscapes). Whatever decides the bytes
+goes into the key, so an entry never goes stale and needs no invalidation, only eviction.
+A cache is never allowed to break a request: store faults are logged, counted and answered as a
+miss (reads) or dropped (writes); bytes that fail their checksum are never served.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import re
+import struct
+import tempfile
+import threading
+import time
+from collections import OrderedDict
+from typing import Protocol
+
+log = logging.getLogger("engine.cache")
+
+# ---------------------------------------------------------------------------------------------
+# keys
+
+
+def cache_key(*parts: str | bytes | int | float | dict | list | None) -> str:
+    """Hash of everything that decides the bytes (the caller passes normalised inputs and versions).
+
+    Each part is typed and length-prefixed, so ("ab", "c") and ("a", "bc") differ, and 1 differs
+    from "1"; dicts and lists go in as canonical JSON (sorted keys), so key order doesn't matter.
+    """
+    h = hashlib.sha256()
+    for part in parts:
+        tag, raw = _encode_part(part)
+        h.update(tag + len(raw).to_bytes(8, "big") + raw)
+    return h.hexdigest()[:32]
+
+
+def _encode_part(part) -> tuple[bytes, bytes]:
+    if part is None:
+        return b"n", b""
+    if isinstance(part, bool):  # before int: bool is an int
+        return b"?", b"1" if part else b"0"
+    if isinstance(part, int):
+        return b"i", str(part).encode()
+    if isinstance(part, float):
+        return b"f", repr(part).encode()
+    if isinstance(part, str):
+        return b"s", part.encode()
+    if isinstance(part, (bytes, bytearray, memoryview)):
+        return b"b", bytes(part)
+    if isinstance(part, (dict, list, tuple)):
+        text = json.dumps(part, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+        return b"j", text.encode()
+    raise TypeError(f"cache_key: unsupported part type {type(part).__name__}")
+
+
+# ---------------------------------------------------------------------------------------------
+# framing: what disk and Redis hold, so a short or corrupted entry is detected, never served
+
+_MAGIC = b"SIC\x01"
+_HEADER = struct.Struct(">4sQ16s")  # magic, payload length, blake2b-128 of key and payload
+
+
+def _digest(key: str, data: bytes | memoryview) -> bytes:
+    h = hashlib.blake2b(digest_size=16)
+    h.update(key.encode())
+    h.update(b"\0")
+    h.update(data)
+    return h.digest()
+
+
+def _header(key: str, data: bytes) -> bytes:
+    return _HEADER.pack(_MAGIC, len(data), _digest(key, data))
+
+
+def _valid(key: str, header: bytes, data: bytes | memoryview) -> bool:
+    if len(header) != _HEADER.size:
+        return False
+    magic, length, digest = _HEADER.unpack(header)
+    return magic == _MAGIC and length == len(data) and digest == _digest(key, data)
+
+
+# ---------------------------------------------------------------------------------------------
+# stores
+
+
+class Store(Protocol):
+    """What LayeredCache needs of a layer."""
+
+    name: str
+
+    def get(self, key: str) -> bytes | None: ...
+    def put(self, key: str, data: bytes) -> None: ...
+    def delete(self, key: str) -> None: ...
+    def stats(self) -> dict: ...
+
+
+class MemoryStore:
+    """Thread-safe LRU bounded by the payload bytes it holds (entry count says nothing of memory)."""
+
+    name = "memory"
+
+    def __init__(self, max_bytes: int):
+        self.max_bytes = int(max_bytes)
+        self._items: OrderedDict[str, bytes] = OrderedDict()
+        self._bytes = 0
+        self._lock = threading.Lock()
+        self._hits = self._misses = self._evictions = 0
+
+    def get(self, key: str) -> bytes | None:
+        with self._lock:
+            data = self._items.get(key)
+            if data is None:
+                self._misses += 1
+                return None
+            self._items.move_to_end(key)
+            self._hits += 1
+            return data
+
+    def put(self, key: str, data: bytes) -> None:
+        data = bytes(data)
+        with self._lock:
+            old = self._items.pop(key, None)
+            if old is not None:
+                self._bytes -= len(old)
+            if len(data) > self.max_bytes:
+                return  # would evict everything and still not fit
+            self._items[key] = data
+            self._bytes += len(data)
+            while self._bytes > self.max_bytes:
+                _, evicted = self._items.popitem(last=False)
+                self._bytes -= len(evicted)
+                self._evictions += 1
+
+    def delete(self, key: str) -> None:
+        with self._lock:
+            old = self._items.pop(key, None)
+            if old is not None:
+                self._bytes -= len(old)
+
+    def stats(self) -> dict:
+        with self._lock:
+            return {"entries": len(self._items), "bytes": self._bytes, "max_bytes": self.max_bytes,
+                    "hits": self._hits, "misses": self._misses, "evictions": self._evictions}
+
+
+_KEY_RE = re.compile(r"[0-9A-Za-z_-]{1,128}")
+
+
+class DiskStore:
+    """Files under `directory`, sharded by key prefix, bounded in bytes on disk (headers included).
+
+    Several processes may share the directory. Writes are atomic (temp file in the same directory,
+    fsync, os.replace), so a reader sees a whole entry or none; the framing catches anything else.
+    The file's mtime is its last use: set on write and on every hit, so eviction (oldest first)
+    is LRU across all processes. Each process keeps only an estimate of the total; the directory
+    is rescanned (the truth) when the estimate goes over the bound or this process has written
+    a tenth of it since its last scan, and then evicted down to 90 % of the bound. So scans are
+    rare, and P processes sharing the directory overshoot it by at most about P tenths.
+    """
+
+    name = "disk"
+    _SLACK = 0.1
+    _TMP_SUFFIX = ".tmp"
+
+    def __init__(self, directory: str | os.PathLike, max_bytes: int):
+        self.directory = os.fspath(directory)
+        self.max_bytes = int(max_bytes)
+        os.makedirs(self.directory, exist_ok=True)  # a bad directory fails loudly, at start
+        self._lock = threading.Lock()  # counters and the estimate
+        self._evict_lock = threading.Lock()  # one rescan at a time; gets never wait for it
+        self._hits = self._misses = self._evictions = self._corrupt = self._errors = 0
+        self._quiet_until = 0.0
+        self._bytes = self._entries = self._written = 0  # _written: bytes put since the last scan
+        self._remove_temp_files()
+        self._evict()
+
+    # -- paths and scanning
+
+    def _path(self, key: str) -> str:
+        if not _KEY_RE.fullmatch(key):
+            raise ValueError(f"DiskStore: key {key!r} is not a file-safe cache key")
+        return os.path.join(self.directory, key[:2], key)
+
+    def _shards(self):
+        with os.scandir(self.directory) as it:
+            for entry in it:
+                if entry.is_dir(follow_symlinks=False) and _KEY_RE.fullmatch(entry.name):
+                    yield entry.path
+
+    def _remove_temp_files(self) -> None:
+        """Temp files of a process killed mid-write. A live writer whose temp file goes only
+        drops that one put (its os.replace fails), it never publishes a torn entry."""
+        for shard in self._shards():
+            with os.scandir(shard) as it:
+                for entry in it:
+                    if entry.name.startswith(".") and entry.name.endswith(self._TMP_SUFFIX):
+                        _unlink_quietly(entry.path)
+
+    def _scan(self) -> list[tuple[int, str, str, int]]:
+        """(mtime_ns, key, path, size) of every entry now on disk; vanished files are skipped."""
+        found = []
+        for shard in self._shards():
+            with os.scandir(shard) as it:
+                for entry in it:
+                    if not _KEY_RE.fullmatch(entry.name):
+                        continue
+                    try:
+                        st = entry.stat(follow_symlinks=False)
+                    except FileNotFoundError:
+                        continue
+                    found.append((st.st_mtime_ns, entry.name, entry.path, st.st_size))
+        return found
+
+    def _evict(self) -> None:
+        """Rescan; if over the bound, remove the least recently used down to 90 % of it."""
+        entries = self._scan()
+        total = sum(e[3] for e in entries)
+        count = len(entries)
+        evicted = 0
+        if total > self.max_bytes:
+            target = int(self.max_bytes * (1 - self._SLACK))
+            for _, _, path, size in sorted(entries):
+                if total <= target:
+                    break
+                evicted += _unlink_quietly(path)
+                total -= size  # gone either way: evicted here or by another process
+                count -= 1
+        with self._lock:
+            self._bytes, self._entries, self._written = total, count, 0
+            self._evictions += evicted
+
+    # -- the store interface
+
+    def get(self, key: str) -> bytes | None:
+        path = self._path(key)
+        try:
+            with open(path, "rb") as f:
+                header = f.read(_HEADER.size)
+                data = f.read()
+                if not _valid(key, header, data):
+                    self._drop_corrupt(path, os.fstat(f.fileno()).st_ino)
+                    return None
+        except FileNotFoundError:
+            with self._lock:
+                self._misses += 1
+            return None
+        except OSError as exc:
+            self._fault("read", exc)
+            return None
+        now = time.time_ns()
+        try:
+            os.utime(path, ns=(now, now))  # its last use, for LRU across processes
+        except OSError:
+            pass  # evicted meanwhile: the bytes read are still whole and valid
+        with self._lock:
+            self._hits += 1
+        return data
+
+    def _drop_corrupt(self, path: str, inode: int) -> None:
+        log.warning("disk cache: corrupt entry %s removed (bad length or checksum)", path)
+        try:
+            if os.stat(path).st_ino == inode:  # not a good copy another process just put there
+                os.unlink(path)
+        except FileNotFoundError:
+            pass
+        with self._lock:
+            self._corrupt += 1
+            self._misses += 1
+
+    def put(self, key: str, data: bytes) -> None:
+        path = self._path(key)
+        header = _header(key, data)
+        size = len(header) + len(data)
+        if size > self.max_bytes:
+            return
+        shard = os.path.dirname(path)
+        try:
+            os.makedirs(shard, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{key}.", suffix=self._TMP_SUFFIX, dir=shard)
+            try:
+                with os.fdopen(fd, "wb") as f:
+                    f.write(header)
+                    f.write(data)
+                    f.flush()
+                    os.fsync(f.fileno())
+                now = time.time_ns()
+                os.utime(tmp, ns=(now, now))
+                old = _size_or_zero(path)
+                os.replace(tmp, path)
+            except BaseException:
+                _unlink_quietly(tmp)
+                raise
+        except OSError as exc:
+            self._fault("write", exc)
+            return
+        with self._lock:
+            self._bytes += size - old
+            self._entries += old == 0
+            self._written += size
+            rescan = self._bytes > self.max_bytes or self._written > self.max_bytes * self._SLACK
+        if rescan and self._evict_lock.acquire(blocking=False):
+            try:
+                self._evict()
+            finally:
+                self._evict_lock.release()
+
+    def delete(self, key: str) -> None:
+        path = self._path(key)
+        old = _size_or_zero(path)
+        if _unlink_quietly(path):
+            with self._lock:
+                self._bytes -= old
+                self._entries -= 1
+
+    def stats(self) -> dict:
+        with self._lock:
+            return {"entries": self._entries, "bytes": self._bytes, "max_bytes": self.max_bytes,
+                    "hits": self._hits, "misses": self._misses, "evictions": self._evictions,
+                    "corrupt": self._corrupt, "errors": self._errors}
+
+    def _fault(self, op: str, exc: OSError) -> None:
+        """Count every fault, log at most one a minute (a full disk must not flood the log)."""
+        with self._lock:
+            self._errors += 1
+            self._misses += op == "read"
+            now = time.monotonic()
+            loud = now >= self._quiet_until
+            if loud:
+                self._quiet_until = now + 60.0
+        if loud:
+            log.warning("disk cache: %s failed in %s: %s", op, self.directory, exc)
+
+
+def _unlink_quietly(path: str) -> bool:
+    try:
+        os.unlink(path)
+        return True
+    except FileNotFoundError:
+        return False
+
+
+def _size_or_zero(path: str) -> int:
+    try:
+        return os.stat(path).st_size
+    except FileNotFoundError:
+        return 0
