@@ -17,6 +17,8 @@ import tempfile
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future
 from typing import Protocol
 
 log = logging.getLogger("engine.cache")
@@ -348,3 +350,110 @@ def _size_or_zero(path: str) -> int:
         return os.stat(path).st_size
     except FileNotFoundError:
         return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# layering and single flight
+
+
+class LayeredCache:
+    """Layers in lookup order (memory, disk, redis): a lower hit fills the upper layers, a put
+    writes through to all. `get_or_create` runs one producer per key at a time in this process."""
+
+    def __init__(self, layers: Sequence[Store]):
+        self.layers = list(layers)
+        names = [layer.name for layer in self.layers]
+        if len(set(names)) != len(names):
+            raise ValueError(f"LayeredCache: layer names must be unique, got {names}")
+        self._flights: dict[str, Future] = {}
+        self._flights_lock = threading.Lock()
+        self._counts_lock = threading.Lock()
+        self._hits = dict.fromkeys(names, 0)
+        self._misses = self._produced = self._coalesced = 0
+
+    def _lookup(self, key: str) -> tuple[bytes, str] | None:
+        for i, layer in enumerate(self.layers):
+            data = layer.get(key)
+            if data is not None:
+                for upper in self.layers[:i]:
+                    upper.put(key, data)
+                return data, layer.name
+        return None
+
+    def _count(self, found: tuple[bytes, str] | None) -> None:
+        with self._counts_lock:
+            if found is None:
+                self._misses += 1
+            else:
+                self._hits[found[1]] += 1
+
+    def get(self, key: str) -> tuple[bytes, str] | None:
+        """(bytes, name of the layer that had them), or None on a miss."""
+        found = self._lookup(key)
+        self._count(found)
+        return found
+
+    def put(self, key: str, data: bytes) -> None:
+        data = bytes(data)
+        for layer in self.layers:
+            layer.put(key, data)
+
+    def delete(self, key: str) -> None:
+        for layer in self.layers:
+            layer.delete(key)
+
+    def get_or_create(self, key: str, producer: Callable[[], bytes]) -> tuple[bytes, bool]:
+        """(bytes, hit). Concurrent callers of one key share one producer run and its outcome
+        (its bytes and hit flag, or its exception; a failure caches nothing). hit is True only
+        when the bytes came from a layer."""
+        found = self._lookup(key)
+        if found is not None:
+            self._count(found)
+            return found[0], True
+        with self._flights_lock:
+            flight = self._flights.get(key)
+            leader = flight is None
+            if leader:
+                flight = self._flights[key] = Future()
+        if not leader:
+            with self._counts_lock:
+                self._coalesced += 1
+            data, hit = flight.result()
+            return data, hit
+        try:
+            found = self._lookup(key)  # a flight that ended just before ours may have filled it
+            if found is not None:
+                self._count(found)
+                result = found[0], True
+            else:
+                result = self._create(key, producer)
+        except BaseException as exc:
+            flight.set_exception(exc)
+            raise
+        else:
+            flight.set_result(result)
+            return result
+        finally:
+            with self._flights_lock:
+                del self._flights[key]
+
+    def _create(self, key: str, producer: Callable[[], bytes]) -> tuple[bytes, bool]:
+        self._count(None)
+        data = producer()
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise TypeError(f"cache producer returned {type(data).__name__}, not bytes")
+        data = bytes(data)
+        with self._counts_lock:
+            self._produced += 1
+        self.put(key, data)
+        return data, False
+
+    def stats(self) -> dict:
+        """Request-level counters and each layer's own. Every call counts once: in hits (by the
+        layer that had the bytes), in misses, or in coalesced (it waited for another caller's
+        producer). produced counts producer runs that returned; errors sums the layers' faults."""
+        layers = {layer.name: layer.stats() for layer in self.layers}
+        with self._counts_lock:
+            return {"hits": dict(self._hits), "misses": self._misses, "produced": self._produced,
+                    "coalesced": self._coalesced,
+                    "errors": sum(s.get("errors", 0) for s in layers.values()), "layers": layers}
