@@ -12,10 +12,12 @@ import json
 import logging
 import os
 import re
+import secrets
 import struct
 import tempfile
 import threading
 import time
+import urllib.parse
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future
@@ -352,19 +354,130 @@ def _size_or_zero(path: str) -> int:
         return 0
 
 
+_DOWN = object()  # what RedisStore._call answers while Redis is unreachable
+
+_UNLOCK = "if redis.call('get', KEYS[1]) == ARGV[1] then return redis.call('del', KEYS[1]) end return 0"
+
+
+class RedisStore:
+    """A Redis shared by replicas, with the disk framing. Never raises, never stalls a request.
+
+    Short socket timeouts and no client retries; on a fault it logs once, turns unhealthy, and
+    for `backoff_s` answers misses and drops puts without touching the network, then tries again,
+    so it picks Redis up when it returns. redis-py is imported here, not at module import: it
+    costs about 0.4 s of start-up that the embedded default doesn't need.
+    """
+
+    name = "redis"
+
+    def __init__(self, url: str, ttl_s: float | None = None, *, prefix: str = "siat:cache:",
+                 timeout_s: float = 0.5, backoff_s: float = 2.0):
+        import redis
+        from redis.backoff import NoBackoff
+        from redis.retry import Retry
+
+        self._errors_caught = (redis.RedisError, OSError)
+        self._client = redis.Redis.from_url(
+            url, socket_timeout=timeout_s, socket_connect_timeout=timeout_s,
+            retry=Retry(NoBackoff(), 0), retry_on_timeout=False)
+        self._unlock = self._client.register_script(_UNLOCK)
+        parts = urllib.parse.urlsplit(url)
+        self.where = parts._replace(netloc=parts.netloc.rpartition("@")[2]).geturl()  # no password
+        self.ttl_ms = None if ttl_s is None else max(1, int(ttl_s * 1000))
+        self.prefix = prefix
+        self.backoff_s = backoff_s
+        self._lock = threading.Lock()
+        self._healthy = True
+        self._down_until = 0.0
+        self._hits = self._misses = self._corrupt = self._errors = 0
+
+    @property
+    def healthy(self) -> bool:
+        return self._healthy
+
+    def _call(self, fn, *args, **kwargs):
+        if time.monotonic() < self._down_until:
+            return _DOWN
+        try:
+            result = fn(*args, **kwargs)
+        except self._errors_caught as exc:
+            with self._lock:
+                self._errors += 1
+                self._down_until = time.monotonic() + self.backoff_s
+                was_healthy, self._healthy = self._healthy, False
+            if was_healthy:
+                log.warning("Redis cache at %s failed (%s: %s); serving from local layers, "
+                            "retrying every %.1f s", self.where, type(exc).__name__, exc,
+                            self.backoff_s)
+            return _DOWN
+        if not self._healthy:
+            with self._lock:
+                was_down, self._healthy = not self._healthy, True
+            if was_down:
+                log.info("Redis cache at %s is back", self.where)
+        return result
+
+    def get(self, key: str) -> bytes | None:
+        blob = self._call(self._client.get, self.prefix + key)
+        if blob is _DOWN or blob is None:
+            with self._lock:
+                self._misses += 1
+            return None
+        view = memoryview(blob)
+        if not _valid(key, view[:_HEADER.size], view[_HEADER.size:]):
+            log.warning("Redis cache: corrupt entry %s%s removed", self.prefix, key)
+            self._call(self._client.delete, self.prefix + key)
+            with self._lock:
+                self._corrupt += 1
+                self._misses += 1
+            return None
+        with self._lock:
+            self._hits += 1
+        return bytes(view[_HEADER.size:])
+
+    def put(self, key: str, data: bytes) -> None:
+        self._call(self._client.set, self.prefix + key, _header(key, data) + bytes(data),
+                   px=self.ttl_ms)
+
+    def delete(self, key: str) -> None:
+        self._call(self._client.delete, self.prefix + key)
+
+    def try_lock(self, key: str, ttl_s: float) -> str | None:
+        """A token if this process now holds the render lock of `key`, else None (held by another
+        replica, or Redis is down: check `healthy`). The lock expires by itself after ttl_s."""
+        token = secrets.token_hex(8)
+        ok = self._call(self._client.set, self.prefix + "lock:" + key, token, nx=True,
+                        px=max(1, int(ttl_s * 1000)))
+        return token if ok is True else None
+
+    def unlock(self, key: str, token: str) -> None:
+        """Release only our own lock (compare-and-delete), never one a later holder took."""
+        self._call(self._unlock, keys=[self.prefix + "lock:" + key], args=[token])
+
+    def stats(self) -> dict:
+        with self._lock:
+            return {"healthy": self._healthy, "hits": self._hits, "misses": self._misses,
+                    "corrupt": self._corrupt, "errors": self._errors}
+
+
 # ---------------------------------------------------------------------------------------------
 # layering and single flight
 
 
 class LayeredCache:
     """Layers in lookup order (memory, disk, redis): a lower hit fills the upper layers, a put
-    writes through to all. `get_or_create` runs one producer per key at a time in this process."""
+    writes through to all. `get_or_create` runs one producer per key at a time in this process,
+    and, with a Redis layer, best-effort one across replicas (a lock that expires by itself).
+    lock_ttl_s should exceed a render; it is also the longest a replica waits for another's."""
 
-    def __init__(self, layers: Sequence[Store]):
+    def __init__(self, layers: Sequence[Store], *, lock_ttl_s: float = 30.0, poll_s: float = 0.02):
         self.layers = list(layers)
         names = [layer.name for layer in self.layers]
         if len(set(names)) != len(names):
             raise ValueError(f"LayeredCache: layer names must be unique, got {names}")
+        self._lock_layer = next((layer for layer in self.layers if hasattr(layer, "try_lock")), None)
+        self.lock_ttl_s = lock_ttl_s
+        self.poll_s = poll_s
         self._flights: dict[str, Future] = {}
         self._flights_lock = threading.Lock()
         self._counts_lock = threading.Lock()
@@ -438,15 +551,43 @@ class LayeredCache:
                 del self._flights[key]
 
     def _create(self, key: str, producer: Callable[[], bytes]) -> tuple[bytes, bool]:
+        lock, token = self._lock_layer, None
+        if lock is not None:
+            data, token = self._claim(key)
+            if data is not None:  # another replica rendered it
+                for upper in self.layers[:self.layers.index(lock)]:
+                    upper.put(key, data)
+                self._count((data, lock.name))
+                return data, True
         self._count(None)
-        data = producer()
-        if not isinstance(data, (bytes, bytearray, memoryview)):
-            raise TypeError(f"cache producer returned {type(data).__name__}, not bytes")
-        data = bytes(data)
-        with self._counts_lock:
-            self._produced += 1
-        self.put(key, data)
-        return data, False
+        try:
+            data = producer()
+            if not isinstance(data, (bytes, bytearray, memoryview)):
+                raise TypeError(f"cache producer returned {type(data).__name__}, not bytes")
+            data = bytes(data)
+            with self._counts_lock:
+                self._produced += 1
+            self.put(key, data)
+            return data, False
+        finally:
+            if token is not None:
+                lock.unlock(key, token)
+
+    def _claim(self, key: str) -> tuple[bytes | None, str | None]:
+        """Take the cross-replica render lock of `key`, or wait for the replica that holds it.
+        (bytes that replica cached, None), or (None, our token or None): render here."""
+        lock = self._lock_layer
+        deadline = time.monotonic() + self.lock_ttl_s
+        while True:
+            token = lock.try_lock(key, self.lock_ttl_s)
+            data = lock.get(key)  # cached by another replica, before we locked or while we waited
+            if data is not None:
+                if token is not None:
+                    lock.unlock(key, token)
+                return data, None
+            if token is not None or not lock.healthy or time.monotonic() >= deadline:
+                return None, token  # ours, or no working lock, or waited long enough
+            time.sleep(self.poll_s)
 
     def stats(self) -> dict:
         """Request-level counters and each layer's own. Every call counts once: in hits (by the
@@ -457,3 +598,17 @@ class LayeredCache:
             return {"hits": dict(self._hits), "misses": self._misses, "produced": self._produced,
                     "coalesced": self._coalesced,
                     "errors": sum(s.get("errors", 0) for s in layers.values()), "layers": layers}
+
+
+def build_cache(memory_bytes: int, disk_dir: str | None, disk_bytes: int, redis_url: str | None,
+                *, redis_ttl_s: float | None = None, lock_ttl_s: float = 30.0) -> LayeredCache:
+    """The cache the settings describe. The embedded default (memory + disk) needs no server;
+    a layer with a zero size or no location is left out."""
+    layers: list[Store] = []
+    if memory_bytes > 0:
+        layers.append(MemoryStore(memory_bytes))
+    if disk_dir and disk_bytes > 0:
+        layers.append(DiskStore(disk_dir, disk_bytes))
+    if redis_url:
+        layers.append(RedisStore(redis_url, ttl_s=redis_ttl_s))
+    return LayeredCache(layers, lock_ttl_s=lock_ttl_s)

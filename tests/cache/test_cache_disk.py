@@ -140,7 +140,7 @@ def test_a_writer_killed_mid_write_leaves_nothing_torn(tmp_path):
         time.sleep(0.001)
     assert temp_files(tmp_path), "never caught the writer mid-write"
     proc.send_signal(signal.SIGKILL)          # ... and kill it there
-    proc.wait()
+    proc.communicate()
     store = DiskStore(tmp_path, 64 << 20)
     assert temp_files(tmp_path) == []
     files = entry_files(tmp_path)

@@ -1,46 +1,9 @@
-import threading
 import time
 
 import pytest
 
-from engine.cache import DiskStore, LayeredCache, MemoryStore, cache_key
-
-
-def run_threads(n, target):
-    """Start n threads on target(i) together; return their results or exceptions, in order."""
-    barrier = threading.Barrier(n)
-    results = [None] * n
-
-    def run(i):
-        barrier.wait()
-        try:
-            results[i] = target(i)
-        except BaseException as exc:  # noqa: BLE001 - collected for the test to look at
-            results[i] = exc
-
-    threads = [threading.Thread(target=run, args=(i,)) for i in range(n)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(30)
-    return results
-
-
-class Producer:
-    """Counts its runs; sleeps so that concurrent callers overlap it."""
-
-    def __init__(self, data=b"rendered", delay=0.2, error=None):
-        self.data, self.delay, self.error = data, delay, error
-        self.runs = 0
-        self._lock = threading.Lock()
-
-    def __call__(self):
-        with self._lock:
-            self.runs += 1
-        time.sleep(self.delay)
-        if self.error is not None:
-            raise self.error
-        return self.data
+from cache_testing import Producer, run_threads
+from engine.cache import DiskStore, LayeredCache, MemoryStore, build_cache, cache_key
 
 
 def test_lookup_in_order_fills_upper_layers(tmp_path):
@@ -109,3 +72,12 @@ def test_different_keys_are_produced_in_parallel():
     assert all(r == (b"rendered", False) for r in results)
 
 
+
+
+def test_build_cache_embedded_default_needs_no_server(tmp_path):
+    cache = build_cache(64 << 20, str(tmp_path / "cache"), 1 << 30, None)
+    assert [layer.name for layer in cache.layers] == ["memory", "disk"]
+    assert cache.get_or_create("k", lambda: b"x") == (b"x", False)
+    assert build_cache(64 << 20, str(tmp_path / "cache"), 1 << 30, None).get("k") == (b"x", "disk")
+    assert [layer.name for layer in build_cache(0, None, 0, None).layers] == []
+    assert [layer.name for layer in build_cache(1, None, 1 << 30, None).layers] == ["memory"]
