@@ -8,7 +8,7 @@ from engine.landuse import CODES, KEYS
 from engine.spec import parse_spec
 from engine.suitability import count_neighbours
 
-from conftest import PRESETS, preset_landscape
+from landscapes import PRESETS, preset_landscape
 
 
 def counts(lu):

@@ -9,7 +9,7 @@ from engine.export import layer, layer_names, write_all
 from engine.grids import Header, laea_forward, parse_ascii, read_grid, to_ascii, write_grid
 from engine.landuse import CODES
 
-from conftest import preset_landscape
+from landscapes import preset_landscape
 
 
 @pytest.fixture(scope="module")

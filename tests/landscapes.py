@@ -1,6 +1,5 @@
+"""Shared test helpers: the preset landscapes, generated once per session (deterministic)."""
 import functools
-
-import pytest
 
 from engine.landscape import generate
 from engine.spec import preset_spec
@@ -10,10 +9,4 @@ PRESETS = ("RO024", "MT00", "DE14", "SE061")
 
 @functools.lru_cache(maxsize=None)
 def preset_landscape(region: str, seed: int = 1, n: int = 8):
-    """Generated once per test session: generation is deterministic."""
     return generate(preset_spec(region, seed=seed, n=n))
-
-
-@pytest.fixture(params=PRESETS)
-def preset(request):
-    return preset_landscape(request.param)
