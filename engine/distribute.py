@@ -38,6 +38,7 @@ TIER = np.float32(4.0)        # key step between tiers (larger than any suitabil
 PLANT_BELOW = -1.5 * TIER     # a top key below this (tier >= 2) makes room for a new seed
 PATCH_SPREAD = 0.6            # sigma of the log-normal patch sizes around patch_ha
 HOLE, BAY = 6, 5              # same-use neighbours of a hole or notch, and of a bay
+SEAM = 4                      # same-use neighbours, from two patches, of a gap between them
 YOUNG_PATCH = 9               # below this size a patch grows regardless of min_neighbours
 SEED_RANDOMNESS = 0.25        # random part of seed ranking: patches spread, not in one heap
 SEED_ROOM = 3                 # a seed needs this many free eligible neighbours to grow from
@@ -48,47 +49,29 @@ _OFFS_C = np.array([-1, 0, 1, -1, 1, -1, 0, 1], np.int64)
 
 
 # --- the growth kernel ----------------------------------------------------------------------
+# The frontier is a bucket queue over the key range with lazy deletion: a cell whose key
+# changes is pushed again into its new bucket and its old entry is skipped when it comes up.
+# A queued cell is re-keyed when a new same-use neighbour moves it across a tier threshold
+# (min_neighbours, BAY, HOLE), not on every neighbour: that halves the kernel's time, and
+# between thresholds its neighbour term lags by a few hundredths. Keys are quantised to
+# 1/BUCKETS_PER_UNIT, well below the suitability jitter; in a bucket, last in is first out.
 
-@njit(cache=True)
-def _sift_up(keys, cells, pos, i):
-    while i > 0:
-        p = (i - 1) >> 1
-        if keys[p] >= keys[i]:
-            break
-        keys[p], keys[i] = keys[i], keys[p]
-        cells[p], cells[i] = cells[i], cells[p]
-        pos[cells[p]] = p
-        pos[cells[i]] = i
-        i = p
-
-
-@njit(cache=True)
-def _sift_down(keys, cells, pos, i, n):
-    while True:
-        l = 2 * i + 1
-        if l >= n:
-            break
-        b = l
-        if l + 1 < n and keys[l + 1] > keys[l]:
-            b = l + 1
-        if keys[i] >= keys[b]:
-            break
-        keys[b], keys[i] = keys[i], keys[b]
-        cells[b], cells[i] = cells[i], cells[b]
-        pos[cells[b]] = b
-        pos[cells[i]] = i
-        i = b
+BUCKETS_PER_UNIT = 256
+KEY_MIN = -4.0 * float(TIER)   # tier 3 at suitability 0
+KEY_MAX = 3.0                  # tier -1 at the best suitability with eight neighbours
+N_BUCKETS = int((KEY_MAX - KEY_MIN) * BUCKETS_PER_UNIT) + 1
+PLANT_BUCKET = int((PLANT_BELOW - KEY_MIN) * BUCKETS_PER_UNIT)
+NEVER, PLACED, QUEUED = 0, 1, 2  # states of a cell (QUEUED + the bucket it is current in)
 
 
 @njit(cache=True)
 def _key(st, w_nb, m, min_nb, patch_size, quota):
-    """Heap key of a frontier cell: suitability (with the neighbour term) minus a tier.
+    """Bucket of a frontier cell: suitability (with the neighbour term) minus a tier.
 
     Tier -1: the patch is young (a seed growing out); tier 0: the patch is under its size,
-    or the cell is a hole or notch of it (>= HOLE
-    neighbours); tier 1: the cell has fewer than min_neighbours (a young patch is exempt);
-    tier 2: a bay of a full patch; tier 3: the edge of a full patch. New seeds are planted
-    before tier 2. float32 like the heap, else a recomputed key never equals a stored one."""
+    or the cell is a hole or notch of it (>= HOLE neighbours); tier 1: the cell has fewer
+    than min_neighbours (a young patch is exempt); tier 2: a bay of a full patch; tier 3: the
+    edge of a full patch. New seeds are planted before tier 2."""
     full = patch_size >= quota
     tier = 0
     if patch_size < YOUNG_PATCH and not full:
@@ -97,87 +80,131 @@ def _key(st, w_nb, m, min_nb, patch_size, quota):
         tier = 2 if m >= BAY else 3
     elif m < min_nb and patch_size >= YOUNG_PATCH:
         tier = 1
-    return np.float32(st + w_nb * np.float32(m)) - np.float32(tier) * TIER
+    k = st + w_nb * m - tier * TIER
+    b = int((k - KEY_MIN) * BUCKETS_PER_UNIT)
+    return min(max(b, 0), N_BUCKETS - 1)
 
 
 @njit(cache=True)
-def _push(keys, cells, pos, size, cell, key):
-    keys[size] = key
-    cells[size] = cell
-    pos[cell] = size
-    _sift_up(keys, cells, pos, size)
-    return size + 1
+def _push(pool_cell, pool_next, used, head, bkt, cell, b):
+    """Queue ``cell`` in bucket ``b`` (the caller keeps room in the pool); returns the fill.
+    No arrays returned: in numba that costs reference counting on every call."""
+    pool_cell[used] = cell
+    pool_next[used] = head[b]
+    head[b] = used
+    bkt[cell] = b + QUEUED
+    return used + 1
 
 
 @njit(cache=True)
-def _remove(keys, cells, pos, size, i):
-    size -= 1
-    if i < size:
-        keys[i] = keys[size]
-        cells[i] = cells[size]
-        pos[cells[i]] = i
-        _sift_down(keys, cells, pos, i, size)
-        _sift_up(keys, cells, pos, i)
-    return size
+def _grown(pool, used):
+    bigger = np.empty(2 * pool.size, np.int32)
+    bigger[:used] = pool[:used]
+    return bigger
 
 
 @njit(cache=True)
-def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_nb):
+def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_nb, candidates):
     """Place up to ``target`` cells of ``code`` on free (0) eligible cells of ``lu`` in place.
 
     ``seeds``: flat cell indices in order of preference; the first ``n_plant`` free eligible
     ones start patches at once, the others when every patch has reached its size
     (``quotas[i]`` cells for the i-th seed) or is enclosed. Cells of ``code`` already on the
-    map keep growing too, without a quota. Returns the number of cells placed."""
+    map keep growing too, without a quota. ``candidates``, when not empty, lists every cell
+    that may be taken (a small pool: then nothing scans the whole grid). Returns the number of
+    cells placed."""
     rows, cols = lu.shape
     n = rows * cols
     flat = lu.ravel()
     st = static.ravel()
     el = eligible.ravel()
-    keys = np.empty(n, np.float32)
-    cells = np.empty(n, np.int32)
-    pos = np.full(n, -1, np.int32)     # heap index; -1 never queued; -2 placed
+    head = np.full(N_BUCKETS, -1, np.int32)
+    pool_cell = np.empty(2 * n + 64, np.int32)  # grown (doubled) when short of room
+    pool_next = np.empty(pool_cell.size, np.int32)
+    used = 0
+    bkt = np.zeros(n, np.int32)        # NEVER, PLACED or QUEUED + bucket (zeros: calloc, cheap)
     patch = np.zeros(n, np.int32)      # patch of a placed or queued cell; 0 = what was there
     same = np.zeros(n, np.uint8)       # same-use neighbours, kept up to date
+    seam = np.zeros(n, np.bool_)       # a frontier cell two patches share: no quota holds it
     psize = np.zeros(quotas.size + 1, np.int64)
     pquota = np.empty(quotas.size + 1, np.int64)
     pquota[0] = n
     pquota[1:] = quotas
     psize[0] = YOUNG_PATCH  # what was there is established
-    size = 0
+    top = -1
+    queued = 0
     placed = 0
     n_patches = 0
 
-    existing = False
-    for cell in range(n):  # what is already there: its neighbour counts, then its frontier
-        if flat[cell] == code:
-            existing = True
+    if candidates.size > 0:  # a small pool: count what is already there around it only
+        for i in range(candidates.size):
+            cell = candidates[i]
+            if flat[cell] != FREE or not el[cell]:
+                continue
             r, c = cell // cols, cell % cols
+            m = 0
             for k in range(8):
                 rr = r + _OFFS_R[k]
                 cc = c + _OFFS_C[k]
-                if 0 <= rr < rows and 0 <= cc < cols:
-                    same[rr * cols + cc] += 1
-    if existing:
+                if 0 <= rr < rows and 0 <= cc < cols and flat[rr * cols + cc] == code:
+                    m += 1
+            same[cell] = m
+            if m > 0:
+                if used == pool_cell.size:
+                    pool_cell, pool_next = _grown(pool_cell, used), _grown(pool_next, used)
+                b = _key(st[cell], w_nb, m, min_nb, psize[0], pquota[0])
+                used = _push(pool_cell, pool_next, used, head, bkt, cell, b)
+                queued += 1
+                top = max(top, b)
+    else:  # what is already there: its neighbour counts, then its frontier
+        existing = False
         for cell in range(n):
-            if same[cell] > 0 and flat[cell] == FREE and el[cell]:
-                size = _push(keys, cells, pos, size, cell,
-                             _key(st[cell], w_nb, same[cell], min_nb, psize[0], pquota[0]))
+            if flat[cell] == code:
+                existing = True
+                r, c = cell // cols, cell % cols
+                for k in range(8):
+                    rr = r + _OFFS_R[k]
+                    cc = c + _OFFS_C[k]
+                    if 0 <= rr < rows and 0 <= cc < cols:
+                        same[rr * cols + cc] += 1
+        if existing:
+            for cell in range(n):
+                if same[cell] > 0 and flat[cell] == FREE and el[cell]:
+                    if used == pool_cell.size:
+                        pool_cell, pool_next = _grown(pool_cell, used), _grown(pool_next, used)
+                    b = _key(st[cell], w_nb, same[cell], min_nb, psize[0], pquota[0])
+                    used = _push(pool_cell, pool_next, used, head, bkt, cell, b)
+                    queued += 1
+                    top = max(top, b)
 
     next_seed = 0
     while placed < target:
+        if used + 16 > pool_cell.size:  # one step pushes at most 9 entries
+            pool_cell, pool_next = _grown(pool_cell, used), _grown(pool_next, used)
+        # the best current frontier cell: skip stale entries, re-queue cells whose patch
+        # filled up under them (keys only fall that way; neighbours push them up afresh)
+        best = -1
+        while top >= 0:
+            i = head[top]
+            if i < 0:
+                top -= 1
+                continue
+            cell = pool_cell[i]
+            if bkt[cell] != top + QUEUED:
+                head[top] = pool_next[i]  # stale
+                continue
+            p = patch[cell]
+            b = _key(st[cell], w_nb, same[cell], min_nb, psize[p], n if seam[cell] else pquota[p])
+            if b < top:
+                head[top] = pool_next[i]
+                if used == pool_cell.size:
+                    pool_cell, pool_next = _grown(pool_cell, used), _grown(pool_next, used)
+                used = _push(pool_cell, pool_next, used, head, bkt, cell, b)
+                continue
+            best = i
+            break
         cell = -1
-        # bring the best frontier cell's key up to date (patch sizes change under it)
-        while size > 0:
-            top = cells[0]
-            p = patch[top]
-            k = _key(st[top], w_nb, same[top], min_nb, psize[p], pquota[p])
-            if k < keys[0]:
-                keys[0] = k
-                _sift_down(keys, cells, pos, 0, size)
-            else:
-                break
-        want_seed = n_patches < n_plant or size == 0 or keys[0] < PLANT_BELOW
+        want_seed = n_patches < n_plant or queued == 0 or top < PLANT_BUCKET
         if want_seed and n_patches < quotas.size:
             while next_seed < seeds.size:
                 s = seeds[next_seed]
@@ -187,15 +214,16 @@ def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_n
                     break
         if cell >= 0:
             n_patches += 1
-            if pos[cell] >= 0:  # it was on the frontier of another patch
-                size = _remove(keys, cells, pos, size, pos[cell])
+            if bkt[cell] >= QUEUED:  # it was on the frontier of another patch
+                queued -= 1
             patch[cell] = n_patches
-        elif size > 0:
-            cell = cells[0]
-            size = _remove(keys, cells, pos, size, 0)
+        elif best >= 0:
+            cell = pool_cell[best]
+            head[top] = pool_next[best]
+            queued -= 1
         else:
             break  # nothing eligible is left
-        pos[cell] = -2
+        bkt[cell] = PLACED
         flat[cell] = code
         p = patch[cell]
         psize[p] += 1
@@ -210,48 +238,58 @@ def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_n
             same[nb] += 1
             if flat[nb] != FREE or not el[nb]:
                 continue
-            if pos[nb] == -1:
+            m = same[nb]
+            if bkt[nb] == NEVER:
                 patch[nb] = p
-                size = _push(keys, cells, pos, size, nb, _key(st[nb], w_nb, same[nb], min_nb, psize[p], pquota[p]))
-            else:
-                q = patch[nb]
-                keys[pos[nb]] = _key(st[nb], w_nb, same[nb], min_nb, psize[q], pquota[q])
-                _sift_up(keys, cells, pos, pos[nb])
+                queued += 1
+            elif patch[nb] != p and m >= SEAM and not seam[nb]:
+                seam[nb] = True  # hemmed in by two patches of this land use: close the gap
+            elif m != min_nb and m != BAY and m != HOLE:
+                continue  # same tier: its key waits for the next threshold or its turn
+            q = patch[nb]
+            b = _key(st[nb], w_nb, m, min_nb, psize[q], n if seam[nb] else pquota[q])
+            used = _push(pool_cell, pool_next, used, head, bkt, nb, b)
+            top = max(top, b)
     return placed
 
 
 @njit(cache=True)
-def block_seeds(lu, static, eligible, block, noise):
+def block_seeds(lu, static, eligible, block, noise, candidates):
     """The best free eligible cell of each ``block`` x ``block`` tile, best tiles first: seeds
     that are both suitable and spread over the grid (``noise`` per tile keeps the best tiles
     from all lying side by side). Cells with room to grow (SEED_ROOM free eligible
-    neighbours) come first; the cramped ones after them, as a last resort."""
+    neighbours) come first; in a tile without any, its best cramped cell comes after them,
+    as a last resort. ``candidates``, when not empty, are the only cells to look at."""
     rows, cols = lu.shape
     nbr = (rows + block - 1) // block
     nbc = (cols + block - 1) // block
     nb = nbr * nbc
     best = np.full(2 * nb, -1, np.int64)  # [0, nb): with room; [nb, 2 nb): cramped
     score = np.full(2 * nb, -np.inf, np.float32)
-    for r in range(rows):
-        br = r // block
-        for c in range(cols):
-            if lu[r, c] != FREE or not eligible[r, c]:
-                continue
-            b = br * nbc + c // block
-            v = static[r, c]
-            if v <= score[b] and v <= score[b + nb]:
-                continue  # beats neither best: no need to look at its room
-            room = 0
-            for k in range(8):
-                rr = r + _OFFS_R[k]
-                cc = c + _OFFS_C[k]
-                if 0 <= rr < rows and 0 <= cc < cols and lu[rr, cc] == FREE and eligible[rr, cc]:
-                    room += 1
-            if room < SEED_ROOM:
-                b += nb
-            if v > score[b]:
-                score[b] = v
-                best[b] = r * cols + c
+    flat = lu.ravel()
+    st = static.ravel()
+    el = eligible.ravel()
+    sparse = candidates.size > 0
+    for i in range(candidates.size if sparse else rows * cols):
+        cell = candidates[i] if sparse else i
+        v = st[cell]
+        r = cell // cols
+        c = cell - r * cols
+        b = (r // block) * nbc + c // block
+        if v <= score[b] or flat[cell] != FREE or not el[cell]:
+            continue  # no better than its tile's best with room, or taken
+        room = 0
+        for k in range(8):
+            rr = r + _OFFS_R[k]
+            cc = c + _OFFS_C[k]
+            if 0 <= rr < rows and 0 <= cc < cols and flat[rr * cols + cc] == FREE and el[rr * cols + cc]:
+                room += 1
+        if room >= SEED_ROOM:
+            score[b] = v
+            best[b] = cell
+        elif best[b] < 0 and v > score[b + nb]:
+            score[b + nb] = v
+            best[b + nb] = cell
     for b in range(2 * nb):
         score[b] += noise[b % noise.size]
     out = np.empty(2 * nb, np.int64)
@@ -263,6 +301,16 @@ def block_seeds(lu, static, eligible, block, noise):
                 out[m] = best[half * nb + i]
                 m += 1
     return out[:m]
+
+
+NO_CANDIDATES = np.empty(0, np.int64)
+
+
+def candidate_cells(mask: np.ndarray) -> np.ndarray:
+    """The cells of ``mask`` as a list when they are few (grow and block_seeds then skip
+    scanning the whole grid), else NO_CANDIDATES."""
+    cells = np.flatnonzero(mask)
+    return cells if cells.size * 4 < mask.size else NO_CANDIDATES
 
 
 # --- the baseline ---------------------------------------------------------------------------
@@ -314,15 +362,17 @@ def place(lu: np.ndarray, key: str, count: int, ch: Characteristics, plan, stati
         eligible = eligibility(key, ch, interval, plan.spec.tree_line, relaxed)
         if restrict is not None:
             eligible &= restrict
+        candidates = candidate_cells(eligible) if restrict is not None else NO_CANDIDATES
         while placed < count:  # fresh seeds until the intervals leave no free cell
-            order = block_seeds(lu, static, eligible, block, seed_noise(lu.shape, block, rng))
+            order = block_seeds(lu, static, eligible, block, seed_noise(lu.shape, block, rng), candidates)
             if seeds is not None and step is None and placed == 0:
                 order = np.concatenate([seeds.astype(np.int64), order])
                 n_first = max(n_plant, seeds.size)
             else:
                 n_first = n_plant if placed == 0 else 0
             quotas = patch_quotas(order.size, patch_cells, rng)
-            got = grow(lu, np.uint8(code), static, eligible, count - placed, order, n_first, quotas, w_nb, min_nb)
+            got = grow(lu, np.uint8(code), static, eligible, count - placed, order, n_first, quotas, w_nb,
+                       min_nb, candidates)
             placed += got
             if got == 0:
                 break

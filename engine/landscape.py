@@ -10,6 +10,7 @@ import hashlib
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from . import __version__
 from .distribute import distribute_baseline, distribute_subs, field_ids, largest_remainder
@@ -214,8 +215,17 @@ def _grid_n(shape: tuple[int, int]) -> int:
 
 
 def _counts(lu: np.ndarray) -> dict[str, int]:
-    counts = np.bincount(lu.ravel(), minlength=10)
+    counts = code_counts(lu)
     return {k: int(counts[CODES[k]]) for k in KEYS}
+
+
+@njit(cache=True)
+def code_counts(lu):
+    """Cells per code of a uint8 grid (np.bincount widens to int64 first: 10x slower)."""
+    out = np.zeros(256, np.int64)
+    for v in lu.ravel():
+        out[v] += 1
+    return out
 
 
 def build_report(ls: Landscape, plan, notes: list[str], warnings: list[str]) -> dict:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .distribute import FREE, block_seeds, grow, patch_quotas, place, seed_noise
+from .distribute import FREE, block_seeds, candidate_cells, grow, patch_quotas, place, seed_noise
 from .suitability import neighbour_weight
 from .landuse import BY_CODE, CODES, KEYS
 
@@ -90,12 +90,13 @@ def release(base_lu: np.ndarray, key: str, loss: int, static: np.ndarray, plan,
     patch_cells = max(1.0, plan.intervals[key]["patch_ha"] * 1e4 / plan.cellsize ** 2 / 4)
     block = max(2, int(np.sqrt(patch_cells)))
     w_nb = np.float32(neighbour_weight(plan.controllers[key]))
+    candidates = candidate_cells(own)
     placed = 0
     while placed < loss:
-        seeds = block_seeds(work, unsuitable, own, block, seed_noise(work.shape, block, rng))
+        seeds = block_seeds(work, unsuitable, own, block, seed_noise(work.shape, block, rng), candidates)
         quotas = patch_quotas(seeds.size, patch_cells, rng)
         n_plant = max(1, int(round((loss - placed) / patch_cells)))
-        got = grow(work, _RELEASED, unsuitable, own, loss - placed, seeds, n_plant, quotas, w_nb, 0)
+        got = grow(work, _RELEASED, unsuitable, own, loss - placed, seeds, n_plant, quotas, w_nb, 0, candidates)
         placed += got
         if got == 0:
             break

@@ -135,15 +135,12 @@ SITE_ROUGHNESS = 0.7  # rougher than terrain: soils and ownership change over a 
 
 
 def site_fields(shape: tuple[int, int], rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """One site-quality field per land use: the eight rotations and mirrorings of a square
-    fractal field, each a different pattern, from two fields instead of nine."""
-    side = max(shape)
+    """One site-quality field per land use: the four mirrorings of a fractal field (views,
+    no copies), each a different pattern; three fields serve nine land uses."""
     fields = []
     while len(fields) < len(KEYS):
-        f = fbm((side, side), SITE_ROUGHNESS, rng)
-        for k in range(8):
-            g = np.rot90(f if k < 4 else f.T, k % 4)
-            fields.append(np.ascontiguousarray(g[: shape[0], : shape[1]]))
+        f = fbm(shape, SITE_ROUGHNESS, rng)
+        fields += [f, f[::-1], f[:, ::-1], f[::-1, ::-1]]
     return dict(zip(KEYS, fields))
 
 
@@ -175,25 +172,41 @@ class Suitability:
 
     def __init__(self, ch: Characteristics, controllers: dict, directions: dict, jitter: np.ndarray):
         self.ch, self.controllers, self.directions, self.jitter = ch, controllers, directions, jitter
-        self._maps: dict[tuple[str, str, int], np.ndarray] = {}
+        self._range = {name: (float(ch.get(name, "").min()), float(ch.get(name, "").max()))
+                       for name in CHARACTERISTICS if name not in ("site", "neighbours")}
         self._static: dict[str, np.ndarray] = {}
-
-    def _map(self, name: str, key: str, direction: int) -> np.ndarray:
-        ident = (name, key if name == "site" else "", direction)
-        if ident not in self._maps:
-            self._maps[ident] = linear_map(self.ch.get(name, key), direction)
-        return self._maps[ident]
 
     def static(self, key: str) -> np.ndarray:
         """Sum of weight * S over the static characteristics, in [0, 1 - w_neighbours / k]."""
         if key not in self._static:
             weights, dirs = self.controllers[key], self.directions[key]
-            total = self.jitter.copy()
-            for name in CHARACTERISTICS:
-                if name != "neighbours" and weights[name] != 0:
-                    total += np.float32(weights[name]) * self._map(name, key, dirs[name])
-            self._static[key] = total
+            # S = a * value + b for each characteristic (Axiom 1), summed in one pass
+            coef = np.zeros((5, 2), np.float32)
+            for i, name in enumerate(("distance", "slope", "height_difference", "elevation", "site")):
+                lo, hi = self._range.get(name, (0.0, 1.0))  # site fields span [0, 1]
+                w = weights[name]
+                if hi <= lo:
+                    coef[i] = (0.0, w / K)
+                elif dirs[name] > 0:
+                    coef[i] = (w / ((hi - lo) * K), -w * lo / ((hi - lo) * K))
+                else:
+                    coef[i] = (-w / ((hi - lo) * K), w * hi / ((hi - lo) * K))
+            ch = self.ch
+            self._static[key] = _weighted_sum(ch.distance, ch.slope, ch.height_difference, ch.elevation,
+                                              ch.site[key], self.jitter, coef)
         return self._static[key]
+
+
+@njit(cache=True)
+def _weighted_sum(d, s, h, e, site, jitter, coef):
+    rows, cols = d.shape
+    out = np.empty((rows, cols), np.float32)
+    b = coef[0, 1] + coef[1, 1] + coef[2, 1] + coef[3, 1] + coef[4, 1]
+    for r in range(rows):
+        for c in range(cols):
+            out[r, c] = (jitter[r, c] + b + coef[0, 0] * d[r, c] + coef[1, 0] * s[r, c]
+                         + coef[2, 0] * h[r, c] + coef[3, 0] * e[r, c] + coef[4, 0] * site[r, c])
+    return out
 
 
 def neighbour_weight(weights: dict[str, float]) -> float:
