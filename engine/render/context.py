@@ -1,0 +1,116 @@
+"""The one OpenGL context of the process and the one thread that owns it.
+
+A moderngl context is current in one thread only: calls from any other thread draw nothing and
+raise nothing (black images). So the context is created inside a dedicated daemon thread and
+every GL call runs there; callers hand a job to :func:`run` and block until it is done. Jobs run
+one at a time, in the order submitted.
+
+The context is headless EGL: Mesa's llvmpipe on machines without a GPU, the GPU's driver where
+there is one. If EGL cannot start, :class:`engine.errors.RenderUnavailable` says which system
+packages provide it.
+"""
+from __future__ import annotations
+
+import queue
+import threading
+from concurrent.futures import Future
+from typing import Any, Callable
+
+from ..errors import RenderUnavailable
+
+PACKAGES_HINT = ("install the Debian packages libegl1 and libgl1-mesa-dri "
+                 "(Mesa's EGL and its llvmpipe driver, which renders on the CPU)")
+
+
+class RenderThread:
+    """Owns the context; runs ``job(ctx, state)`` calls one after the other.
+
+    ``state`` is a dict private to the thread, where renderers keep their GL objects
+    (programs, framebuffers, scenes) between jobs.
+    """
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self._thread: threading.Thread | None = None
+        self._ready = threading.Event()
+        self._failure: str | None = None
+        self.info: dict[str, Any] = {}
+
+    def start(self) -> None:
+        """Start the thread and its context (idempotent); RenderUnavailable if EGL fails."""
+        with self._lock:
+            if self._thread is None:
+                self._ready.clear()
+                self._failure = None
+                self._thread = threading.Thread(target=self._main, name="siat-render", daemon=True)
+                self._thread.start()
+        self._ready.wait()
+        if self._failure is not None:
+            raise RenderUnavailable(self._failure)
+
+    def run(self, job: Callable[[Any, dict], Any]) -> Any:
+        """Run ``job(ctx, state)`` on the render thread and return (or raise) its result."""
+        self.start()
+        future: Future = Future()
+        self._jobs.put((job, future))
+        return future.result()
+
+    def stop(self) -> None:
+        """Release the context and end the thread; a later run() starts a fresh one."""
+        with self._lock:
+            thread, self._thread = self._thread, None
+        if thread is not None and thread.is_alive():
+            self._jobs.put(None)
+            thread.join()
+
+    def _main(self) -> None:
+        try:
+            import moderngl
+            ctx = moderngl.create_standalone_context(backend="egl")
+            self.info = dict(renderer=ctx.info["GL_RENDERER"], version=ctx.info["GL_VERSION"])
+        except Exception as e:  # noqa: BLE001 - any failure here means: no OpenGL on this machine
+            self._failure = f"OpenGL (EGL) could not start: {e}; {PACKAGES_HINT}"
+            with self._lock:
+                self._thread = None
+            self._ready.set()
+            return
+        self._ready.set()
+        state: dict = {}
+        while True:
+            item = self._jobs.get()
+            if item is None:
+                break
+            job, future = item
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                future.set_result(job(ctx, state))
+            except BaseException as e:  # noqa: BLE001 - handed to the caller, who re-raises it
+                future.set_exception(e)
+        for obj in state.values():
+            release = getattr(obj, "release", None)
+            if release is not None:
+                release()
+        ctx.release()
+
+
+_RENDER_THREAD = RenderThread()
+
+
+def start() -> None:
+    """Start the render thread now (e.g. when a server starts), not at the first view."""
+    _RENDER_THREAD.start()
+
+
+def run(job: Callable[[Any, dict], Any]) -> Any:
+    return _RENDER_THREAD.run(job)
+
+
+def stop() -> None:
+    _RENDER_THREAD.stop()
+
+
+def info() -> dict[str, Any]:
+    """GL renderer and version of the running context (empty before start())."""
+    return dict(_RENDER_THREAD.info)

@@ -1,0 +1,79 @@
+"""The realistic style (the role of L-VIS): one forward pass into one framebuffer.
+
+Order matters on a CPU rasteriser: near instance meshes first (they hide the most), then the
+far sprites (cheap, and under a forest canopy the costly terrain shading is then skipped), then
+the terrain chunks near to far, and the sky last, only where nothing was drawn (it sits on the
+far plane), so its pixels are shaded once.
+"""
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from .camera import Camera
+from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, view_block
+
+#: Sprites smaller than this (px) are thinned (fewer, larger): same cover, fewer points.
+THIN_PX = 5.0
+#: The sprite shape compiled for each instance group.
+SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SHAPE_BUILDING",
+                "block": "SHAPE_BUILDING"}
+
+
+def _frame(width: int, height: int):
+    def make(ctx):
+        colour = ctx.renderbuffer((width, height), 4)
+        depth = ctx.depth_renderbuffer((width, height))
+        return {"fbo": ctx.framebuffer([colour], depth), "colour": colour, "depth": depth}
+    return make
+
+
+def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, highlight: bool,
+           background: tuple | None) -> np.ndarray:
+    """Draw one view; (height, width, 3) uint8, top row first."""
+    ctx = stage.ctx
+    frame = stage.frame(("realistic", cam.width, cam.height), _frame(cam.width, cam.height))
+    stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background))
+    stage.ubo.bind_to_uniform_block(0)
+    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, cam)
+
+    fbo = frame["fbo"]
+    fbo.use()
+    ctx.viewport = (0, 0, cam.width, cam.height)
+    fbo.clear(depth=1.0)
+    ctx.enable_only(moderngl.DEPTH_TEST | moderngl.PROGRAM_POINT_SIZE)
+    ctx.depth_func = "<="
+    staged.gpu.heights.use(0)
+    staged.gpu.cells.use(1)
+    staged.gpu.normals.use(2)
+
+    mesh_prog = stage.program("instance.vert.glsl", "realistic_instance.frag.glsl")
+    for g, name in enumerate(GROUPS):
+        cmds = plan.meshes[name]
+        if len(cmds):
+            mesh_prog["u_group"].value = g
+            staged.mesh_vao(mesh_prog, name).render_indirect(
+                stage.command_buffer(f"mesh-{name}", cmds), moderngl.TRIANGLES, count=len(cmds))
+
+    for name, cmds in plan.sprites.items():
+        if len(cmds):
+            prog = stage.program("sprite.vert.glsl", "realistic_sprite.frag.glsl", SPRITE_SHAPE[name])
+            prog["u_thin"].value = THIN_PX
+            staged.sprite_vao(prog).render_indirect(
+                stage.command_buffer(f"sprites-{name}", cmds), moderngl.POINTS, count=len(cmds))
+
+    if len(plan.terrain):
+        prog = stage.program("terrain.vert.glsl", "realistic_terrain.frag.glsl")
+        staged.terrain_vao(prog).render_indirect(
+            stage.command_buffer("terrain", plan.terrain), moderngl.TRIANGLE_STRIP, count=len(plan.terrain))
+
+    sky = stage.program("sky.vert.glsl", "realistic_sky.frag.glsl")
+    stage.sky_vao(sky).render(moderngl.TRIANGLES, vertices=3)
+
+    data = fbo.read(components=3, alignment=1)
+    return np.frombuffer(data, np.uint8).reshape(cam.height, cam.width, 3)[::-1]
+
+#: Legend swatches: the colour each land use mostly shows in this style.
+LEGEND_RGB = {1: (168, 120, 100), 2: (204, 186, 110), 3: (112, 128, 60), 4: (112, 148, 60),
+              5: (38, 66, 26), 6: (120, 126, 70), 7: (96, 128, 62), 8: (150, 146, 138),
+              9: (40, 80, 100)}

@@ -1,0 +1,26 @@
+// Colours of trees and buildings in the realistic style; tint (0..1) varies each instance.
+
+vec3 crown_colour(float kind, float tint) {
+    vec3 col;
+    if (kind == 0.0) col = mix(vec3(0.07, 0.15, 0.07), vec3(0.13, 0.22, 0.10), tint);        // spruce, pine
+    else if (kind == 1.0) col = mix(vec3(0.16, 0.29, 0.09), vec3(0.29, 0.38, 0.13), tint);   // beech, oak
+    else if (kind == 2.0) col = mix(vec3(0.24, 0.31, 0.13), vec3(0.35, 0.36, 0.18), tint);   // bushes
+    else col = mix(vec3(0.22, 0.37, 0.13), vec3(0.36, 0.42, 0.24), tint);                    // fruit, olive
+    float wobble = fract(tint * 7.13);
+    return col * (0.88 + 0.24 * wobble);
+}
+
+const vec3 TRUNK = vec3(0.26, 0.20, 0.14);
+
+vec3 wall_colour(float tint) {
+    int i = int(tint * 4.0);
+    return i == 0 ? vec3(0.86, 0.82, 0.72) : i == 1 ? vec3(0.90, 0.89, 0.86)
+         : i == 2 ? vec3(0.82, 0.70, 0.52) : vec3(0.74, 0.73, 0.71);
+}
+
+vec3 roof_colour(float kind, float tint) {
+    if (kind == 5.0) return vec3(0.42, 0.42, 0.43) + 0.06 * tint;                           // flat roofs
+    int i = int(fract(tint * 3.7) * 4.0);
+    return i == 0 ? vec3(0.62, 0.27, 0.17) : i == 1 ? vec3(0.47, 0.22, 0.16)
+         : i == 2 ? vec3(0.31, 0.31, 0.34) : vec3(0.55, 0.36, 0.24);
+}
