@@ -16,9 +16,11 @@ from ..errors import InputError, NotFoundError, RenderUnavailable
 from ..landuse import BY_CODE, CHANGED_RGB
 from . import context
 from .camera import POI, Camera, ViewParams, make_camera, parse_hex_colour
+from .scene import bilinear
 from .encode import LegendEntry, encode
 
-__all__ = ["RENDERER_VERSION", "ViewParams", "POI", "render_view", "render_pixels", "start", "stop"]
+__all__ = ["RENDERER_VERSION", "ViewParams", "POI", "Camera", "camera_for", "render_view", "render_pixels",
+           "start", "stop"]
 
 #: Part of every view's cache key: bump whenever the same input would give other bytes.
 RENDERER_VERSION = "1"
@@ -30,20 +32,42 @@ start = context.start
 stop = context.stop
 
 
-def _poi(landscape, params: ViewParams) -> np.ndarray | None:
-    """The POI as given (z may be None -> resolved on the terrain), validated against the extent."""
+def _poi(landscape, params: ViewParams) -> np.ndarray:
+    """The POI in landscape-local metres, validated against the extent; z on the terrain if not given."""
     rows, cols = landscape.dem.shape
-    width, height = cols * landscape.cellsize, rows * landscape.cellsize
+    cs = landscape.cellsize
+    width, height = cols * cs, rows * cs
     if params.poi is None:
-        return np.array([width / 2, height / 2, np.nan])
-    problems = []
-    if not 0 <= params.poi.x <= width:
-        problems.append(("poi.x", f"must be within 0..{width:g} m (landscape-local, from the western edge)"))
-    if not 0 <= params.poi.y <= height:
-        problems.append(("poi.y", f"must be within 0..{height:g} m (landscape-local, from the southern edge)"))
-    if problems:
-        raise InputError(problems)
-    return np.array([params.poi.x, params.poi.y, np.nan if params.poi.z is None else params.poi.z])
+        x, y, z = width / 2, height / 2, None
+    else:
+        x, y, z = params.poi.x, params.poi.y, params.poi.z
+        problems = []
+        if not 0 <= x <= width:
+            problems.append(("poi.x", f"must be within 0..{width:g} m (landscape-local, from the western edge)"))
+        if not 0 <= y <= height:
+            problems.append(("poi.y", f"must be within 0..{height:g} m (landscape-local, from the southern edge)"))
+        if problems:
+            raise InputError(problems)
+    if z is None:
+        z = float(bilinear(landscape.dem, np.array([x]), np.array([y]), cs)[0])
+    return np.array([x, y, z], float)
+
+
+def camera_for(landscape, params: ViewParams | dict) -> Camera:
+    """The observer of a view, resolved (no GL): for mapping pixels to the ground and back."""
+    params = ViewParams.parse(params)
+    dem = np.asarray(landscape.dem, np.float32)
+    rows, cols = dem.shape
+    cs = landscape.cellsize
+
+    def ground_at(x: float, y: float) -> float:
+        """Highest terrain within ~150 m of (x, y): the near plane must stay above it."""
+        c, r = int(x // cs), int(rows - 1 - y // cs)
+        if not (0 <= r < rows and 0 <= c < cols):
+            return float(dem.max())
+        return float(dem[max(r - 7, 0):r + 8, max(c - 7, 0):c + 8].max())
+
+    return make_camera(params, _poi(landscape, params), max(rows, cols) * cs, ground_at)
 
 
 def _legend(data, cam: Camera, highlight: bool, palette: dict[int, tuple]) -> list[LegendEntry]:
@@ -74,11 +98,9 @@ def render_pixels(landscape, scenario: str, params: ViewParams | dict) -> tuple[
     if scenario not in landscape.scenarios:
         raise NotFoundError(f"scenario {scenario!r} not found; this landscape has "
                             f"{', '.join(landscape.scenarios)}")
-    poi = _poi(landscape, params)
+    cam = camera_for(landscape, params)
     background = parse_hex_colour(params.background) if params.background else None
     style = realistic if params.style == "realistic" else schematic
-    rows, cols = landscape.dem.shape
-    extent = max(rows, cols) * landscape.cellsize
 
     def job(ctx, state):
         stage = state.get("stage")
@@ -86,10 +108,6 @@ def render_pixels(landscape, scenario: str, params: ViewParams | dict) -> tuple[
             stage = state["stage"] = Stage(ctx)
         staged = stage.scene((landscape.key, scenario), lambda: build_scene(landscape, scenario))
         data = staged.data
-        target = poi.copy()
-        if np.isnan(target[2]):
-            target[2] = data.height_at(target[0], target[1])
-        cam = make_camera(params, target, extent, data.ground_at)
         light = lighting(params.datetime, landscape.lat, landscape.lon)
         pixels = style.render(stage, staged, cam, light, highlight=params.highlight, background=background)
         legend = _legend(data, cam, params.highlight, style.LEGEND_RGB) if params.legend else []

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 
 from ..landuse import CODES
@@ -48,7 +49,6 @@ class SceneData:
     normals: np.ndarray      # uint8 (rows, cols, 4): normal x, y (see normal_map)
     cells: np.ndarray        # uint8 (rows, cols, 4): land use | changed << 7, sub-land-use shown,
                              # parcel bits (see parcels()), distance to the patch edge
-    ground_max: np.ndarray   # float32 (rows, cols): highest terrain within ~150 m (near plane)
     instances: np.ndarray    # float32 (n, INSTANCE_FLOATS), sorted by (group, tile)
     ranges: np.ndarray       # int64 (groups, tiles, 2): first instance and count
     tile_max_height: np.ndarray  # float32 (groups, tiles): tallest instance (LOD choice)
@@ -62,24 +62,26 @@ class SceneData:
     def extent(self) -> tuple[float, float]:
         return self.cols * self.cellsize, self.rows * self.cellsize
 
-    def ground_at(self, x: float, y: float) -> float:
-        """Highest terrain near (x, y); the highest of all outside the landscape."""
-        c, r = int(x // self.cellsize), int(self.rows - 1 - y // self.cellsize)
-        if 0 <= r < self.rows and 0 <= c < self.cols:
-            return float(self.ground_max[r, c])
-        return float(self.heights.max())
-
-    def height_at(self, x: float, y: float) -> float:
-        return float(bilinear(self.heights, np.array([x]), np.array([y]), self.cellsize)[0])
-
 
 # --- hashing: counter-based, so a cell's trees depend on nothing but the cell ---------------
 
 _M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 
 
 def _mix(x: np.ndarray) -> np.ndarray:
     """splitmix64 finaliser."""
+    with np.errstate(over="ignore"):
+        x = x ^ (x >> np.uint64(30))
+        x = x * _M1
+        x = x ^ (x >> np.uint64(27))
+        x = x * _M2
+        return x ^ (x >> np.uint64(31))
+
+
+@njit(cache=True)
+def _mix1(x):
+    """splitmix64 finaliser on one uint64 (inside kernels); the same as _mix."""
     x = x ^ (x >> np.uint64(30))
     x = x * _M1
     x = x ^ (x >> np.uint64(27))
@@ -90,24 +92,32 @@ def _mix(x: np.ndarray) -> np.ndarray:
 def uniform(seed: int, *keys: np.ndarray) -> np.ndarray:
     """Deterministic uniform [0, 1) floats, one per element of the broadcast keys."""
     with np.errstate(over="ignore"):
-        h = _mix(np.uint64(seed & 0xFFFFFFFFFFFFFFFF) + np.uint64(0x9E3779B97F4A7C15))
+        h = _mix(np.uint64(seed & 0xFFFFFFFFFFFFFFFF) + _GOLDEN)
         for k in keys:
-            h = _mix(h ^ (np.asarray(k).astype(np.uint64) + np.uint64(0x9E3779B97F4A7C15)))
+            h = _mix(h ^ (np.asarray(k).astype(np.uint64) + _GOLDEN))
     return (h >> np.uint64(40)).astype(np.float64) / float(1 << 24)
+
+
+@njit(cache=True)
+def _bilinear(grid, x, y, cellsize):
+    rows, cols = grid.shape
+    out = np.empty(len(x), np.float32)
+    for i in range(len(x)):
+        fc = min(max(x[i] / cellsize - 0.5, 0.0), cols - 1.0)
+        fr = min(max(rows - y[i] / cellsize - 0.5, 0.0), rows - 1.0)
+        c0, r0 = min(int(fc), max(cols - 2, 0)), min(int(fr), max(rows - 2, 0))
+        c1, r1 = min(c0 + 1, cols - 1), min(r0 + 1, rows - 1)
+        tc, tr = fc - c0, fr - r0
+        top = grid[r0, c0] * (1 - tc) + grid[r0, c1] * tc
+        bottom = grid[r1, c0] * (1 - tc) + grid[r1, c1] * tc
+        out[i] = top * (1 - tr) + bottom * tr
+    return out
 
 
 def bilinear(grid: np.ndarray, x: np.ndarray, y: np.ndarray, cellsize: float) -> np.ndarray:
     """Grid value at landscape-local (x, y), interpolated between cell centres."""
-    rows, cols = grid.shape
-    fc = np.clip(x / cellsize - 0.5, 0, cols - 1)
-    fr = np.clip(rows - y / cellsize - 0.5, 0, rows - 1)
-    c0 = np.minimum(fc.astype(np.int64), cols - 2) if cols > 1 else np.zeros_like(fc, np.int64)
-    r0 = np.minimum(fr.astype(np.int64), rows - 2) if rows > 1 else np.zeros_like(fr, np.int64)
-    tc, tr = fc - c0, fr - r0
-    c1, r1 = np.minimum(c0 + 1, cols - 1), np.minimum(r0 + 1, rows - 1)
-    top = grid[r0, c0] * (1 - tc) + grid[r0, c1] * tc
-    bottom = grid[r1, c0] * (1 - tc) + grid[r1, c1] * tc
-    return top * (1 - tr) + bottom * tr
+    return _bilinear(np.ascontiguousarray(grid, np.float32), np.ascontiguousarray(x, np.float64),
+                     np.ascontiguousarray(y, np.float64), float(cellsize))
 
 
 # --- terrain --------------------------------------------------------------------------------
@@ -264,124 +274,129 @@ def terrain_mesh(rows: int, cols: int, cellsize: float) -> TerrainMesh:
 
 # --- instances ------------------------------------------------------------------------------
 
-def _slots(mask: np.ndarray, n: int, seed: int, salt: int, occupancy, cellsize: float,
-           jitter: float = 0.7):
-    """Jittered n x n sub-cell slots of the masked cells, each kept with its occupancy.
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 
-    Returns rows, cols, x, y and the slot id of the kept slots (for further hashing).
-    ``occupancy`` is a number or an array over the masked cells.
+
+@njit(cache=True)
+def _slot_kernel(r, c, occupancy, n, cols, rows, seed_hash, salt, jitter, cellsize):
+    """The kept slots of the given cells: their cell, slot, hash and position."""
+    m = len(r) * n * n
+    rr, cc = np.empty(m, np.int64), np.empty(m, np.int64)
+    hh = np.empty(m, np.uint64)
+    xs, ys = np.empty(m, np.float32), np.empty(m, np.float32)
+    scale = 1.0 / (1 << 24)
+    kept = 0
+    for i in range(len(r)):
+        for k in range(n * n):
+            key = (np.uint64(r[i] * cols + c[i]) * np.uint64(16) + np.uint64(k)) * np.uint64(4096)
+            h = _mix1(_mix1(key + np.uint64(salt)) ^ seed_hash)
+            if float(_mix1(h + _GOLDEN) >> np.uint64(40)) * scale >= occupancy[i]:
+                continue
+            ju = float(_mix1(h + np.uint64(2) * _GOLDEN) >> np.uint64(40)) * scale
+            jv = float(_mix1(h + np.uint64(3) * _GOLDEN) >> np.uint64(40)) * scale
+            rr[kept], cc[kept], hh[kept] = r[i], c[i], h
+            xs[kept] = (c[i] + ((k % n) + 0.5 + (ju - 0.5) * jitter) / n) * cellsize
+            ys[kept] = (rows - 1 - r[i] + ((k // n) + 0.5 + (jv - 0.5) * jitter) / n) * cellsize
+            kept += 1
+    return rr[:kept], cc[:kept], hh[:kept], xs[:kept], ys[:kept]
+
+
+class Slots:
+    """Jittered n x n sub-cell slots of some cells, each kept with its cell's occupancy.
+
+    Each slot has one 64-bit hash of (seed, cell, slot, salt); :meth:`u` draws any number of
+    independent uniforms from it, so a slot's tree depends on nothing but the slot.
     """
-    r, c = np.nonzero(mask)
-    if len(r) == 0:
-        e = np.zeros(0, np.int64)
-        return e, e, e.astype(float), e.astype(float), e
-    k = np.arange(n * n)
-    rr, cc, kk = np.repeat(r, n * n), np.repeat(c, n * n), np.tile(k, len(r))
-    occ = np.repeat(np.broadcast_to(np.asarray(occupancy, float), r.shape), n * n)
-    keep = uniform(seed, rr, cc, kk, salt) < occ
-    rr, cc, kk = rr[keep], cc[keep], kk[keep]
-    ju = uniform(seed, rr, cc, kk, salt + 1)
-    jv = uniform(seed, rr, cc, kk, salt + 2)
-    fx = ((kk % n) + 0.5 + (ju - 0.5) * jitter) / n
-    fy = ((kk // n) + 0.5 + (jv - 0.5) * jitter) / n
-    rows = mask.shape[0]
-    return rr, cc, (cc + fx) * cellsize, (rows - 1 - rr + fy) * cellsize, kk
+
+    def __init__(self, mask: np.ndarray, n: int, seed: int, salt: int, occupancy, cellsize: float,
+                 jitter: float = 0.7):
+        rows, cols = mask.shape
+        r, c = np.nonzero(mask)
+        occ = np.ascontiguousarray(np.broadcast_to(np.asarray(occupancy, np.float64), r.shape))
+        seed_hash = _mix(np.uint64(seed & 0xFFFFFFFFFFFFFFFF) + _GOLDEN)
+        self.r, self.c, self.h, self.x, self.y = _slot_kernel(
+            r.astype(np.int64), c.astype(np.int64), occ, n, cols, rows, seed_hash, salt, jitter, cellsize)
+        self.i = 3   # draws 1-3 went to occupancy and jitter
+
+    def __len__(self) -> int:
+        return len(self.r)
+
+    def u(self) -> np.ndarray:
+        """The next independent uniform [0, 1) per slot."""
+        self.i += 1
+        with np.errstate(over="ignore"):
+            h = _mix(self.h + np.uint64(self.i) * _GOLDEN)
+        return (h >> np.uint64(40)).astype(np.float32) * np.float32(1.0 / (1 << 24))
 
 
 class _Instances:
-    """Accumulates instance columns for the final sort."""
+    """Collects instances as rows of the final table (before the sort)."""
 
     def __init__(self):
-        self.parts: list[dict[str, np.ndarray]] = []
+        self.parts: list[tuple[np.ndarray, np.ndarray]] = []   # (cell index, rows)
 
-    def add(self, r, c, x, y, kind, height, radius, half_length=None, yaw=None, tint=None,
-            rank=None):
-        n = len(r)
+    def add(self, slots: Slots, kind, height, radius, half_length=None, yaw=None):
+        n = len(slots)
         if n == 0:
             return
-        z = np.zeros(n)
-        self.parts.append(dict(
-            r=r, c=c, x=x, y=y, kind=np.broadcast_to(np.asarray(kind, float), (n,)),
-            height=height, radius=radius,
-            half_length=radius if half_length is None else half_length,
-            yaw=z if yaw is None else yaw, tint=tint, rank=rank))
+        rows = np.zeros((n, INSTANCE_FLOATS), np.float32)
+        rows[:, 0], rows[:, 1], rows[:, 3], rows[:, 4] = slots.x, slots.y, height, radius
+        rows[:, 5] = radius if half_length is None else half_length
+        rows[:, 6] = 0.0 if yaw is None else yaw
+        rows[:, 7] = kind
+        rows[:, 8], rows[:, 10] = slots.u(), slots.u()     # tint, rank
+        self.parts.append((np.stack([slots.r, slots.c], -1), rows))
 
-    def concat(self) -> dict[str, np.ndarray]:
-        keys = ("r", "c", "x", "y", "kind", "height", "radius", "half_length", "yaw", "tint", "rank")
+    def table(self) -> tuple[np.ndarray, np.ndarray]:
         if not self.parts:
-            return {k: np.zeros(0) for k in keys}
-        return {k: np.concatenate([np.asarray(p[k], float) for p in self.parts]) for k in keys}
+            return np.zeros((0, 2), np.int64), np.zeros((0, INSTANCE_FLOATS), np.float32)
+        return (np.concatenate([p[0] for p in self.parts]), np.concatenate([p[1] for p in self.parts]))
 
 
 def _vegetation(out: _Instances, landuse, sub, edge, dem, seed, cellsize, tree_line):
     """Trees and bushes: forests by their sub-land-use, shrubs, orchards, solitary trees."""
-    def u(salt, r, c, k):
-        return uniform(seed, r, c, k, salt)
-
     # tree growth fades out towards the tree line
-    vigour = np.clip((tree_line - dem) / 250.0, 0.35, 1.0)
+    vigour = np.clip((tree_line - dem) / 250.0, 0.35, 1.0).astype(np.float32)
 
     forest = landuse == LU["forest"]
     forest_type = np.where(forest, sub % 100, 0)
     # conifer share of a forest cell: broadleaved 501, conifer 502, mixed 503 / generic 500
     conifer_share = np.select([forest_type == 1, forest_type == 2], [0.1, 0.92], 0.5)
-    r, c, x, y, k = _slots(forest, 3, seed, 100, 0.72, cellsize)
-    is_conifer = u(110, r, c, k) < conifer_share[r, c]
-    t1, t2, t3 = u(111, r, c, k), u(112, r, c, k), u(113, r, c, k)
-    v = vigour[r, c]
-    # a broadleaf crown is wider: thin broadleaf slots so crowns do not all overlap
-    keep = is_conifer | (u(114, r, c, k) < 0.55)
-    con_h = (15.0 + 13.0 * t1) * v
-    brd_h = (12.0 + 10.0 * t1) * v
-    h = np.where(is_conifer, con_h, brd_h)
-    rad = np.where(is_conifer, con_h * (0.15 + 0.07 * t2), brd_h * (0.30 + 0.12 * t2))
-    out.add(r[keep], c[keep], x[keep], y[keep], np.where(is_conifer, CONIFER, BROADLEAF)[keep],
-            h[keep], rad[keep], tint=t3[keep], rank=u(115, r, c, k)[keep])
+    # conifers on a 3 x 3 grid of slots, the wider broadleaf crowns on 2 x 2
+    s = Slots(forest, 3, seed, 100, 0.72 * conifer_share[forest], cellsize)
+    h = (15.0 + 13.0 * s.u()) * vigour[s.r, s.c]
+    out.add(s, CONIFER, h, h * (0.15 + 0.07 * s.u()))
+    s = Slots(forest, 2, seed, 110, 0.85 * (1 - conifer_share[forest]), cellsize)
+    h = (12.0 + 10.0 * s.u()) * vigour[s.r, s.c]
+    out.add(s, BROADLEAF, h, h * (0.30 + 0.12 * s.u()))
 
     # transitional woodland-shrub: young trees among bushes
-    semi = landuse == LU["semi_natural_vegetation"]
-    r, c, x, y, k = _slots(semi, 3, seed, 200, 0.5, cellsize)
-    young = u(210, r, c, k) < 0.3
-    t1, t2 = u(211, r, c, k), u(212, r, c, k)
-    con = u(213, r, c, k) < 0.4
-    h = np.where(young, 5.0 + 7.0 * t1, 1.2 + 2.3 * t1) * vigour[r, c]
-    rad = np.where(young, h * (0.25 + 0.1 * t2), 0.9 + 1.4 * t2)
-    kind = np.where(young, np.where(con, CONIFER, BROADLEAF), BUSH)
-    out.add(r, c, x, y, kind, h, rad, tint=u(214, r, c, k), rank=u(215, r, c, k))
+    s = Slots(landuse == LU["semi_natural_vegetation"], 3, seed, 200, 0.5, cellsize)
+    young, con, t1, t2 = s.u() < 0.3, s.u() < 0.4, s.u(), s.u()
+    h = np.where(young, 5.0 + 7.0 * t1, 1.2 + 2.3 * t1) * vigour[s.r, s.c]
+    out.add(s, np.where(young, np.where(con, CONIFER, BROADLEAF), BUSH), h,
+            np.where(young, h * (0.25 + 0.1 * t2), 0.9 + 1.4 * t2))
 
     # shrubs and herbaceous vegetation: scattered bushes
-    shrub = landuse == LU["shrubs_herbaceous"]
-    r, c, x, y, k = _slots(shrub, 3, seed, 300, 0.35, cellsize)
-    t1 = u(311, r, c, k)
-    out.add(r, c, x, y, BUSH, (0.8 + 2.2 * t1) * vigour[r, c], 0.8 + 1.6 * u(312, r, c, k),
-            tint=u(313, r, c, k), rank=u(314, r, c, k))
+    s = Slots(landuse == LU["shrubs_herbaceous"], 3, seed, 300, 0.35, cellsize)
+    out.add(s, BUSH, (0.8 + 2.2 * s.u()) * vigour[s.r, s.c], 0.8 + 1.6 * s.u())
 
     # orchards, olive and citrus groves: trees in rows (vineyards and nurseries are drawn by
     # the terrain shader)
-    pc = landuse == LU["permanent_crops"]
-    pc_type = np.where(pc, sub % 100, 0)
-    orchard = pc & np.isin(pc_type, (0, 1, 2, 3, 4, 6))
-    olive = np.isin(pc_type, (1, 6))
-    r, c, x, y, k = _slots(orchard, 3, seed, 400, 0.93, cellsize, jitter=0.08)
-    t1 = u(411, r, c, k)
-    ol = olive[r, c]
-    out.add(r, c, x, y, ORCHARD, np.where(ol, 3.0 + 2.0 * t1, 3.5 + 1.5 * t1),
-            np.where(ol, 2.2, 1.7) + 0.6 * u(412, r, c, k), tint=u(413, r, c, k),
-            rank=u(414, r, c, k))
+    pc_type = np.where(landuse == LU["permanent_crops"], sub % 100, -1)
+    s = Slots(np.isin(pc_type, (0, 1, 2, 3, 4, 6)), 3, seed, 400, 0.93, cellsize, jitter=0.08)
+    olive = np.isin(pc_type[s.r, s.c], (1, 6))
+    t1, t2 = s.u(), s.u()
+    out.add(s, ORCHARD, np.where(olive, 3.0 + 2.0 * t1, 3.5 + 1.5 * t1), np.where(olive, 2.2, 1.7) + 0.6 * t2)
 
     # solitary trees: hedgerows on pasture rims, a few in pastures and at field edges
-    pasture = landuse == LU["pastures"]
-    arable = landuse == LU["arable_land"]
-    occ = np.where(edge == 0, 0.16, 0.012)
+    pasture, arable = landuse == LU["pastures"], landuse == LU["arable_land"]
+    occ = np.where(edge == 0, 0.16, 0.012) * np.where(arable, 0.3, 1.0)
     lone = (pasture | arable) & (vigour > 0.5)
-    occ = np.where(arable, occ * 0.3, occ)
-    r, c, x, y, k = _slots(lone, 2, seed, 500, occ[lone], cellsize)
-    t1 = u(511, r, c, k)
-    con = u(513, r, c, k) < 0.2
-    h = (9.0 + 9.0 * t1) * vigour[r, c]
-    out.add(r, c, x, y, np.where(con, CONIFER, BROADLEAF), h,
-            np.where(con, h * 0.2, h * (0.32 + 0.1 * u(512, r, c, k))),
-            tint=u(514, r, c, k), rank=u(515, r, c, k))
+    s = Slots(lone, 2, seed, 500, occ[lone], cellsize)
+    con, t1, t2 = s.u() < 0.2, s.u(), s.u()
+    h = (9.0 + 9.0 * t1) * vigour[s.r, s.c]
+    out.add(s, np.where(con, CONIFER, BROADLEAF), h, np.where(con, h * 0.2, h * (0.32 + 0.1 * t2)))
 
 
 def _buildings(out: _Instances, landuse, seed, cellsize):
@@ -390,34 +405,29 @@ def _buildings(out: _Instances, landuse, seed, cellsize):
     if not art.any():
         return
     depth = ndimage.distance_transform_cdt(art, metric="chessboard")   # 1 on the rim
-    labels, n = ndimage.label(art)
+    labels, _ = ndimage.label(art)
     size = np.bincount(labels.ravel())[labels]                          # patch cells
     core = art & (depth >= 3) & (size >= 80)
     # a street grid per town quarter: buildings face the streets (0 or 90 degrees)
     qr, qc = np.indices(art.shape) // 6
-    quarter_yaw = np.where(uniform(seed, qr, qc, 7) < 0.5, 0.0, np.pi / 2)
-
-    def u(salt, r, c, k):
-        return uniform(seed, r, c, k, salt)
+    quarter_yaw = np.where(uniform(seed, qr, qc, 7) < 0.5, 0.0, np.pi / 2).astype(np.float32)
 
     houses = art & ~core
     occ = np.clip(0.35 + 0.17 * (depth - 1), 0.35, 0.85)
-    r, c, x, y, k = _slots(houses, 2, seed, 600, occ[houses], cellsize, jitter=0.25)
-    t1, t2, t3 = u(611, r, c, k), u(612, r, c, k), u(613, r, c, k)
-    yaw = quarter_yaw[r, c] + (u(614, r, c, k) - 0.5) * 0.12
-    out.add(r, c, x, y, HOUSE, 4.5 + 3.5 * t1 + 1.5 * (depth[r, c] > 2), 3.2 + 1.6 * t2,
-            half_length=4.0 + 2.5 * t3, yaw=yaw, tint=u(615, r, c, k), rank=u(616, r, c, k))
+    s = Slots(houses, 2, seed, 600, occ[houses], cellsize, jitter=0.25)
+    t1, t2, t3, t4 = s.u(), s.u(), s.u(), s.u()
+    out.add(s, HOUSE, 4.5 + 3.5 * t1 + 1.5 * (depth[s.r, s.c] > 2), 3.2 + 1.6 * t2,
+            half_length=4.0 + 2.5 * t3, yaw=quarter_yaw[s.r, s.c] + (t4 - 0.5) * 0.12)
 
-    r, c, x, y, k = _slots(core, 1, seed, 700, 0.9, cellsize, jitter=0.1)
-    t1, t2, t3 = u(711, r, c, k), u(712, r, c, k), u(713, r, c, k)
-    storeys = 3 + np.floor(t1 * (2 + np.minimum(depth[r, c], 8) * 0.6))
-    yaw = quarter_yaw[r, c]
-    out.add(r, c, x, y, BLOCK, storeys * 3.0, 5.0 + 2.0 * t2, half_length=6.5 + 2.0 * t3,
-            yaw=yaw, tint=u(714, r, c, k), rank=u(715, r, c, k))
+    s = Slots(core, 1, seed, 700, 0.9, cellsize, jitter=0.1)
+    t1, t2, t3 = s.u(), s.u(), s.u()
+    storeys = 3 + np.floor(t1 * (2 + np.minimum(depth[s.r, s.c], 8) * 0.6))
+    out.add(s, BLOCK, storeys * 3.0, 5.0 + 2.0 * t2, half_length=6.5 + 2.0 * t3, yaw=quarter_yaw[s.r, s.c])
+
     # gardens: a tree now and then among the houses
-    r, c, x, y, k = _slots(houses, 2, seed, 800, 0.06, cellsize)
-    h = 7.0 + 7.0 * u(811, r, c, k)
-    out.add(r, c, x, y, BROADLEAF, h, h * 0.33, tint=u(812, r, c, k), rank=u(813, r, c, k))
+    s = Slots(houses, 2, seed, 800, 0.06, cellsize)
+    h = 7.0 + 7.0 * s.u()
+    out.add(s, BROADLEAF, h, h * 0.33)
 
 
 def build_scene(landscape, scenario: str) -> SceneData:
@@ -442,32 +452,23 @@ def build_scene(landscape, scenario: str) -> SceneData:
     found = _Instances()
     _vegetation(found, landuse, sub, edge, heights, seed, cs, float(landscape.tree_line))
     _buildings(found, landuse, seed, cs)
-    inst = found.concat()
+    rc, table = found.table()
 
     tr, tc = (rows + TILE - 1) // TILE, (cols + TILE - 1) // TILE
-    tile = (inst["r"].astype(np.int64) // TILE) * tc + inst["c"].astype(np.int64) // TILE
-    group = GROUP_OF_KIND[inst["kind"].astype(np.int64)]
-    order = np.argsort(group * (tr * tc) + tile, kind="stable")
-    n = len(order)
-    data = np.zeros((n, INSTANCE_FLOATS), np.float32)
-    x, y = inst["x"][order], inst["y"][order]
-    data[:, 0], data[:, 1] = x, y
-    data[:, 2] = bilinear(heights, x, y, cs)
-    data[:, 3] = inst["height"][order]
-    data[:, 4] = inst["radius"][order]
-    data[:, 5] = inst["half_length"][order]
-    data[:, 6] = inst["yaw"][order]
-    data[:, 7] = inst["kind"][order]
-    data[:, 8] = inst["tint"][order]
-    data[:, 9] = changed[inst["r"][order].astype(np.int64), inst["c"][order].astype(np.int64)]
-    data[:, 10] = inst["rank"][order]
+    tile = (rc[:, 0] // TILE) * tc + rc[:, 1] // TILE
+    group = GROUP_OF_KIND[table[:, 7].astype(np.int64)]
+    key = group * (tr * tc) + tile
+    order = np.argsort(key.astype(np.uint16 if key.max(initial=0) < 65536 else np.uint32), kind="stable")
+    data, rc, key = table[order], rc[order], key[order]
+    data[:, 2] = bilinear(heights, data[:, 0], data[:, 1], cs)
+    data[:, 9] = changed[rc[:, 0], rc[:, 1]]
 
-    counts = np.bincount(group[order] * (tr * tc) + tile[order], minlength=len(GROUPS) * tr * tc)
+    counts = np.bincount(key, minlength=len(GROUPS) * tr * tc)
     counts = counts.reshape(len(GROUPS), tr * tc)
     starts = np.concatenate([[0], np.cumsum(counts.ravel())[:-1]]).reshape(counts.shape)
     ranges = np.stack([starts, counts], axis=-1)
     tallest = np.zeros(len(GROUPS) * tr * tc, np.float32)
-    np.maximum.at(tallest, group[order] * (tr * tc) + tile[order], data[:, 3] + data[:, 4])
+    np.maximum.at(tallest, key, data[:, 3] + data[:, 4])
 
     # tile boxes: terrain range plus the tallest instance
     pad_r, pad_c = tr * TILE - rows, tc * TILE - cols
@@ -479,7 +480,6 @@ def build_scene(landscape, scenario: str) -> SceneData:
 
     return SceneData(rows=rows, cols=cols, cellsize=cs, heights=heights,
                      normals=normal_map(heights, cs), cells=cells,
-                     ground_max=ndimage.maximum_filter(heights, size=15),
                      instances=data, ranges=ranges,
                      tile_max_height=tallest.reshape(len(GROUPS), tr * tc), tile_boxes=boxes.astype(np.float32),
                      tiles_shape=(tr, tc), landuse=landuse, changed=changed,

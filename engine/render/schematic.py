@@ -1,0 +1,89 @@
+"""The schematic style (the role of Lenné3D): an illustration, so that nobody over-reads detail
+the generator invented.
+
+Two passes. The first draws flat, banded colours into one texture and, into a second, per pixel
+the object id (land use, tree, building part), a coarse normal and the log depth. The second, a
+full-screen pass, inks outlines where the id changes (land-use borders, tree and house
+silhouettes), where the depth jumps (ridges in front of valleys) and where the surface turns
+sharply (roof against wall).
+"""
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from .camera import Camera
+from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, view_block
+
+#: Fewer, larger symbols than the realistic style: an illustration does not count trees.
+THIN_PX = 9.0
+SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SHAPE_BUILDING",
+                "block": "SHAPE_BUILDING"}
+
+#: Legend swatches: the palette of schematic_common.glsl.
+LEGEND_RGB = {1: (204, 133, 122), 2: (245, 232, 158), 3: (232, 179, 107), 4: (204, 224, 122),
+              5: (97, 158, 92), 6: (184, 194, 143), 7: (143, 194, 158), 8: (214, 212, 204),
+              9: (140, 194, 230)}
+
+
+def _frame(width: int, height: int):
+    def make(ctx):
+        colour = ctx.texture((width, height), 4)
+        aux = ctx.texture((width, height), 4)
+        for tex in (colour, aux):
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        depth = ctx.depth_renderbuffer((width, height))
+        out = ctx.renderbuffer((width, height), 4)
+        return {"gbuffer": ctx.framebuffer([colour, aux], depth), "colour": colour, "aux": aux,
+                "depth": depth, "out": out, "post": ctx.framebuffer([out])}
+    return make
+
+
+def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, highlight: bool,
+           background: tuple | None) -> np.ndarray:
+    """Draw one view; (height, width, 3) uint8, top row first."""
+    ctx = stage.ctx
+    frame = stage.frame(("schematic", cam.width, cam.height), _frame(cam.width, cam.height))
+    stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background,
+                               visibility=20000.0))
+    stage.ubo.bind_to_uniform_block(0)
+    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, cam)
+
+    gbuffer = frame["gbuffer"]
+    gbuffer.use()
+    ctx.viewport = (0, 0, cam.width, cam.height)
+    gbuffer.clear(depth=1.0)
+    ctx.enable_only(moderngl.DEPTH_TEST | moderngl.PROGRAM_POINT_SIZE)
+    ctx.depth_func = "<="
+    staged.gpu.cells.use(1)
+    staged.gpu.normals.use(2)
+
+    mesh_prog = stage.program("instance.vert.glsl", "schematic_instance.frag.glsl")
+    for g, name in enumerate(GROUPS):
+        cmds = plan.meshes[name]
+        if len(cmds):
+            mesh_prog["u_group"].value = g
+            staged.mesh_vao(mesh_prog, name).render_indirect(
+                stage.command_buffer(f"mesh-{name}", cmds), moderngl.TRIANGLES, count=len(cmds))
+    for name, cmds in plan.sprites.items():
+        if len(cmds):
+            prog = stage.program("sprite.vert.glsl", "schematic_sprite.frag.glsl", SPRITE_SHAPE[name])
+            prog["u_thin"].value = THIN_PX
+            staged.sprite_vao(prog).render_indirect(
+                stage.command_buffer(f"sprites-{name}", cmds), moderngl.POINTS, count=len(cmds))
+    staged.gpu.heights.use(0)
+    if len(plan.terrain):
+        prog = stage.program("terrain.vert.glsl", "schematic_terrain.frag.glsl")
+        staged.terrain_vao(prog).render_indirect(
+            stage.command_buffer("terrain", plan.terrain), moderngl.TRIANGLE_STRIP, count=len(plan.terrain))
+    sky = stage.program("sky.vert.glsl", "schematic_sky.frag.glsl")
+    stage.sky_vao(sky).render(moderngl.TRIANGLES, vertices=3)
+
+    frame["post"].use()
+    ctx.disable(moderngl.DEPTH_TEST)
+    frame["colour"].use(3)
+    frame["aux"].use(4)
+    post = stage.program("sky.vert.glsl", "schematic_post.frag.glsl")
+    stage.sky_vao(post).render(moderngl.TRIANGLES, vertices=3)
+    data = frame["post"].read(components=3, alignment=1)
+    return np.frombuffer(data, np.uint8).reshape(cam.height, cam.width, 3)[::-1]

@@ -15,6 +15,7 @@ out vec3 v_size;         // half length, half width (sprite units), view elevati
 flat out vec4 v_look;
 flat out float v_kind;
 out vec4 v_haze;
+out float v_pixels;     // sprite size
 
 void main() {
     float kind = i_shape.w;
@@ -40,5 +41,6 @@ void main() {
     v_axis = along > 1e-3 ? axis / length(axis) : vec2(0.0, 1.0);
     v_size = vec3(along / size, across / size, clamp(-dir.z, 0.0, 1.0));
     gl_PointSize = min(size, 255.0);
+    v_pixels = gl_PointSize;
     gl_Position = cc;
 }

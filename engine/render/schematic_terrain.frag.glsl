@@ -1,0 +1,24 @@
+#version 330
+// Schematic terrain: one flat colour per land use, a faint pattern per parcel (fields read as
+// fields), banded light; the outline pass draws land-use borders from the ids.
+#include common.glsl
+#include terrain_common.glsl
+#include schematic_common.glsl
+
+void main() {
+    vec2 p = v_world.xy;
+    float fp = max(length(fwidth(p)), 1e-3);
+    vec3 n = terrain_normal(p);
+    uvec4 cell = terrain_cell(p);
+    uint lu = cell.r & 127u;
+    bool mark = u_right.w > 0.5 && (cell.r & 128u) != 0u;
+    vec3 col = PALETTE[lu] * (0.95 + 0.1 * float(cell.b >> 5) / 7.0);
+    // parcel sides as thin pencil lines, fading out where they would crowd
+    float d = parcel_edge_distance(p, cell.b);
+    float line = (1.0 - smoothstep(0.0, 1.5 * fp, d)) * clamp(6.0 / fp, 0.0, 1.0);
+    col *= 1.0 - 0.22 * line * ((lu >= 1u && lu <= 4u) ? 1.0 : 0.0);
+    col = mark ? u_changed.rgb : col;
+    col *= banded(n);
+    f_colour = vec4(fade(col, v_haze.a), 1.0);
+    f_aux = pack_aux(float(mark ? 16u + lu : lu), n);
+}
