@@ -183,7 +183,7 @@ def lighting(when: str, lat: float, lon: float) -> Lighting:
 
 
 def view_block(cam: Camera, light: Lighting, data: SceneData, *, highlight: bool,
-               background: tuple | None, visibility: float = 30000.0, ambient: float = 0.42) -> bytes:
+               background: tuple | None, visibility: float = 18000.0, ambient: float = 0.42) -> bytes:
     """The std140 ``View`` block of common.glsl."""
     vp = cam.view_projection
     vec = lambda *xs: list(xs)

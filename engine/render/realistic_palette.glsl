@@ -2,8 +2,8 @@
 
 vec3 crown_colour(float kind, float tint) {
     vec3 col;
-    if (kind == 0.0) col = mix(vec3(0.07, 0.15, 0.07), vec3(0.13, 0.22, 0.10), tint);        // spruce, pine
-    else if (kind == 1.0) col = mix(vec3(0.16, 0.29, 0.09), vec3(0.29, 0.38, 0.13), tint);   // beech, oak
+    if (kind == 0.0) col = mix(vec3(0.09, 0.18, 0.08), vec3(0.16, 0.26, 0.12), tint);        // spruce, pine
+    else if (kind == 1.0) col = mix(vec3(0.20, 0.33, 0.11), vec3(0.34, 0.43, 0.16), tint);   // beech, oak
     else if (kind == 2.0) col = mix(vec3(0.24, 0.31, 0.13), vec3(0.35, 0.36, 0.18), tint);   // bushes
     else col = mix(vec3(0.22, 0.37, 0.13), vec3(0.36, 0.42, 0.24), tint);                    // fruit, olive
     float wobble = fract(tint * 7.13);
@@ -19,8 +19,8 @@ vec3 wall_colour(float tint) {
 }
 
 vec3 roof_colour(float kind, float tint) {
-    if (kind == 5.0) return vec3(0.42, 0.42, 0.43) + 0.06 * tint;                           // flat roofs
-    int i = int(fract(tint * 3.7) * 4.0);
-    return i == 0 ? vec3(0.62, 0.27, 0.17) : i == 1 ? vec3(0.47, 0.22, 0.16)
-         : i == 2 ? vec3(0.31, 0.31, 0.34) : vec3(0.55, 0.36, 0.24);
+    if (kind == 5.0) return vec3(0.55, 0.52, 0.48) + 0.08 * tint;                           // flat roofs
+    float t = fract(tint * 3.7);                      // mostly clay tiles, some brown, some slate
+    return t < 0.55 ? mix(vec3(0.66, 0.27, 0.16), vec3(0.58, 0.24, 0.15), t / 0.55)
+         : t < 0.8 ? vec3(0.46, 0.25, 0.17) : vec3(0.30, 0.30, 0.33);
 }

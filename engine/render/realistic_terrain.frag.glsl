@@ -13,7 +13,7 @@ out vec4 f_colour;
 // (arable sub-land-use 0-28); 48 + permanent crop (0-9).
 const vec4 COLOUR[64] = vec4[64](
     vec4(0.50, 0.50, 0.50, 0.5), vec4(0.55, 0.53, 0.50, 0.5), vec4(0.70, 0.66, 0.38, 0.5), vec4(0.44, 0.54, 0.27, 0.5),
-    vec4(0.38, 0.53, 0.20, 0.5), vec4(0.10, 0.15, 0.07, 0.5), vec4(0.44, 0.46, 0.27, 0.5), vec4(0.36, 0.46, 0.23, 0.5),
+    vec4(0.38, 0.53, 0.20, 0.5), vec4(0.08, 0.11, 0.05, 0.5), vec4(0.44, 0.46, 0.27, 0.5), vec4(0.36, 0.46, 0.23, 0.5),
     vec4(0.56, 0.54, 0.50, 0.5), vec4(0.05, 0.16, 0.20, 0.5), vec4(0.5), vec4(0.5), vec4(0.5), vec4(0.5), vec4(0.5), vec4(0.5),
     // arable crops: generic, soft wheat, durum, rye, barley, oats, grain maize, other cereals,
     vec4(0.70, 0.66, 0.38, 0.04), vec4(0.80, 0.72, 0.40, 0.04), vec4(0.82, 0.71, 0.38, 0.04), vec4(0.71, 0.68, 0.43, 0.04),
@@ -33,7 +33,7 @@ const vec4 COLOUR[64] = vec4[64](
     vec4(0.36, 0.44, 0.22, 0.42), vec4(0.40, 0.48, 0.26, 0.5), vec4(0.5), vec4(0.5), vec4(0.5), vec4(0.5), vec4(0.5), vec4(0.5));
 
 // noise scale (m), noise contrast, row period (m), row contrast (negative: darker bands)
-const vec4 CEREAL = vec4(35.0, 0.09, 18.0, -0.5), ROWS = vec4(30.0, 0.08, 0.75, 0.35), NONE = vec4(20.0, 0.1, 1.0, 0.0);
+const vec4 CEREAL = vec4(35.0, 0.09, 18.0, -0.25), ROWS = vec4(30.0, 0.08, 0.75, 0.35), NONE = vec4(20.0, 0.1, 1.0, 0.0);
 const vec4 PATTERN[64] = vec4[64](
     NONE, vec4(6.0, 0.15, 1.0, 0.0), CEREAL, NONE, vec4(40.0, 0.22, 1.0, 0.0), vec4(8.0, 0.35, 1.0, 0.0),
     vec4(10.0, 0.3, 1.0, 0.0), vec4(14.0, 0.25, 1.0, 0.0), vec4(14.0, 0.25, 1.0, 0.0), vec4(9.0, 0.0, 1.0, 0.0),
@@ -69,8 +69,9 @@ void main() {
     col *= 1.0 + P.w * (stripes(across / P.z, C.w, fp / P.z) - C.w);
     // gardens among the houses, greener towards the edge of town
     col = mix(col, vec3(0.33, 0.45, 0.21), (lu == 1u ? 1.0 : 0.0) * smoothstep(0.5, 0.62, noise) * (cell.a < 2u ? 0.9 : 0.5));
-    float margin = 1.0 - smoothstep(M.w, M.w + fp, parcel_edge_distance(p, cell.b));
-    col = mix(col, M.rgb, margin * step(0.01, M.w));
+    // a margin of width M.w: the share of the pixel it covers
+    float margin = clamp((M.w - parcel_edge_distance(p, cell.b)) / fp + 0.5, 0.0, 1.0) * clamp(2.0 * M.w / fp, 0.0, 1.0);
+    col = mix(col, M.rgb, 0.75 * margin * step(0.01, M.w));
 
     // above the tree line: alpine meadow, then rock on the steeper ground, then snow
     vec3 rock = vec3(0.55, 0.53, 0.50) * (0.85 + 0.3 * noise);
@@ -84,12 +85,13 @@ void main() {
 
     // water: still, with a little ripple, reflecting the sky
     vec3 view = normalize(v_world - u_eye.xyz);
-    vec3 wn = normalize(vec3(0.035 * sin(p.x * 0.9 + 2.0 * noise * 6.283), 0.035 * sin(p.y * 0.7 + noise * 6.283), 1.0));
+    float ripple = 0.035 * clamp(1.0 - fp / 1.5, 0.0, 1.0);   // none where it would alias
+    vec3 wn = normalize(vec3(ripple * sin(p.x * 0.9 + 2.0 * noise * 6.283), ripple * sin(p.y * 0.7 + noise * 6.283), 1.0));
     vec3 refl = reflect(view, wn);
     float fresnel = 0.03 + 0.97 * pow(1.0 - max(-dot(view, wn), 0.0), 5.0);
     vec3 sky = u_forward.w > 0.5 ? u_background.rgb : mix(u_horizon.rgb, u_zenith.rgb, sqrt(clamp(refl.z, 0.0, 1.0)));
     vec3 deep = mix(vec3(0.12, 0.25, 0.24), vec3(0.04, 0.12, 0.18), clamp(float(cell.a) / 4.0, 0.0, 1.0));
-    vec3 lake = mix(deep * (0.5 + 0.5 * u_sun.w), sky, fresnel)
+    vec3 lake = mix(deep * (0.5 + 0.5 * u_sun.w) * (0.85 + 0.3 * noise), sky, fresnel)
               + u_sun_rgb.rgb * pow(max(dot(refl, u_sun.xyz), 0.0), 300.0) * 2.0 * u_sun.w;
     float wet = lu == 9u ? 1.0 : 0.0;
 

@@ -125,8 +125,8 @@ def bilinear(grid: np.ndarray, x: np.ndarray, y: np.ndarray, cellsize: float) ->
 def level_water(dem: np.ndarray, landuse: np.ndarray, cellsize: float) -> np.ndarray:
     """The DEM with each water patch at the height of its lowest cell and gentle banks.
 
-    Land next to a lake is lowered (never raised) to rise from the water at 12 %, so that a
-    lake never ends in a wall of water-coloured slope.
+    Land next to a lake is lowered (never raised) to rise gently from the water, steeper
+    further out, so that a lake never ends in a wall of water-coloured slope.
     """
     water = landuse == LU["water_bodies"]
     out = dem.astype(np.float32, copy=True)
@@ -136,9 +136,10 @@ def level_water(dem: np.ndarray, landuse: np.ndarray, cellsize: float) -> np.nda
     lowest = ndimage.minimum(dem, labels, index=np.arange(1, n + 1))
     out[water] = np.asarray(lowest, np.float32)[labels[water] - 1]
     dist, (ir, ic) = ndimage.distance_transform_edt(~water, return_indices=True)
-    bank = (dist > 0) & (dist <= 6)
+    bank = (dist > 0) & (dist <= 8)
     level = out[ir[bank], ic[bank]]
-    out[bank] = np.minimum(out[bank], level + 1.5 + dist[bank] * cellsize * 0.12)
+    d = dist[bank] * cellsize
+    out[bank] = np.minimum(out[bank], level + 1.0 + 0.08 * d + 0.004 * d * d)
     return out
 
 
@@ -166,10 +167,10 @@ def _edge_distance(landuse: np.ndarray) -> np.ndarray:
 
 
 #: Parcel layout per land use: (strip widths, lengths) in cells. Fields are strips in blocks
-#: of 12 x 12 cells, each block with its own direction; town blocks are street blocks.
-PARCELS = {LU["arable_land"]: ((1, 3), (4, 12)), LU["permanent_crops"]: ((1, 3), (2, 6)),
-           LU["pastures"]: ((3, 6), (3, 8)), LU["artificial_surfaces"]: ((2, 3), (2, 4))}
-PARCEL_BLOCK = 12
+#: of 24 x 24 cells, each block with its own direction; town blocks are street blocks.
+PARCELS = {LU["arable_land"]: ((3, 8), (6, 16)), LU["permanent_crops"]: ((2, 4), (3, 8)),
+           LU["pastures"]: ((4, 10), (5, 12)), LU["artificial_surfaces"]: ((2, 3), (2, 4))}
+PARCEL_BLOCK = 24
 #: Crops drawn for arable cells without a sub-land-use: soft wheat, barley, maize, rape,
 #: sugar beet, fallow.
 GENERIC_CROPS = np.array([1, 4, 6, 9, 15, 28])
@@ -407,7 +408,7 @@ def _buildings(out: _Instances, landuse, seed, cellsize):
     depth = ndimage.distance_transform_cdt(art, metric="chessboard")   # 1 on the rim
     labels, _ = ndimage.label(art)
     size = np.bincount(labels.ravel())[labels]                          # patch cells
-    core = art & (depth >= 3) & (size >= 80)
+    core = art & (depth >= 4) & (size >= 150)
     # a street grid per town quarter: buildings face the streets (0 or 90 degrees)
     qr, qc = np.indices(art.shape) // 6
     quarter_yaw = np.where(uniform(seed, qr, qc, 7) < 0.5, 0.0, np.pi / 2).astype(np.float32)
