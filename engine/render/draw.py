@@ -24,6 +24,8 @@ from .scene import GROUPS, LODS, SceneData, TerrainMesh
 MESH_FROM_PX = {"conifer": 26.0, "broadleaf": 26.0, "house": 9.0, "block": 9.0}
 #: At most this many instances of each group are meshes in one view (triangle budget).
 MESH_BUDGET = {"conifer": 4000, "broadleaf": 3000, "house": 3000, "block": 1500}
+#: The least share of a far tile's sprites drawn (the same floor as in sprite.vert.glsl).
+THIN_FLOOR = 0.1
 #: Smallest on-screen terrain triangle edge (px) the vertex stride aims for: llvmpipe shades
 #: whole 4 x 4 pixel blocks, so triangles much smaller than that waste most of their shading.
 TERRAIN_EDGE_PX = 8.0
@@ -239,8 +241,13 @@ class DrawPlan:
 
 
 def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, cam: Camera,
-              mesh_scale: float = 1.0) -> DrawPlan:
-    """Cull and choose detail for one view; commands sorted near to far (early depth test)."""
+              thin_px: float) -> DrawPlan:
+    """Cull and choose detail for one view; commands sorted near to far (early depth test).
+
+    Far tiles draw only the share of their sprites that the sprite shader would keep at the
+    tile's largest projected size (``thin_px``, see sprite.vert.glsl): instances are sorted by
+    rank within a tile, so that share is the tile's leading range.
+    """
     planes = _planes(cam.view_projection)
     focal = cam.focal_px
 
@@ -266,17 +273,19 @@ def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, cam: 
     for g, name in enumerate(GROUPS):
         start, cnt = data.ranges[g, torder, 0], data.ranges[g, torder, 1]
         proj = data.tile_max_height[g, torder] * focal / tdist[torder]
-        near = (proj >= MESH_FROM_PX[name] * mesh_scale) & (cnt > 0)
+        near = (proj >= MESH_FROM_PX[name]) & (cnt > 0)
         near &= np.cumsum(np.where(near, cnt, 0)) <= MESH_BUDGET[name]
         n_index = len(unit[name][1])
         s, c = start[near], cnt[near]
         zz = np.zeros_like(s)
         meshes[name] = np.stack([zz + n_index, c, zz, zz, s], -1).astype(np.uint32)
         far = ~near & (cnt > 0)
-        zf = np.zeros_like(cnt[far])
-        sprites[name] = np.stack([cnt[far], zf + 1, start[far], zf, zf], -1).astype(np.uint32)
+        keep = np.clip(((proj[far] * 1.08 + 1.0) / thin_px) ** 2, THIN_FLOOR, 1.0)
+        share = np.minimum(np.ceil(cnt[far] * keep * 1.05 + 1), cnt[far]).astype(np.int64)
+        zf = np.zeros_like(share)
+        sprites[name] = np.stack([share, zf + 1, start[far], zf, zf], -1).astype(np.uint32)
         n_mesh += int(c.sum())
-        n_sprite += int(cnt[far].sum())
+        n_sprite += int(share.sum())
     return DrawPlan(terrain=terrain, meshes=meshes, sprites=sprites,
                     mesh_instances=n_mesh, sprite_instances=n_sprite)
 

@@ -14,7 +14,7 @@ from .camera import Camera
 from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, view_block
 
 #: Sprites smaller than this (px) are thinned (fewer, larger): same cover, fewer points.
-THIN_PX = 5.0
+THIN_PX = 8.0
 #: The sprite shape compiled for each instance group.
 SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SHAPE_BUILDING",
                 "block": "SHAPE_BUILDING"}
@@ -35,7 +35,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     frame = stage.frame(("realistic", cam.width, cam.height), _frame(cam.width, cam.height))
     stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background))
     stage.ubo.bind_to_uniform_block(0)
-    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, cam)
+    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, cam, THIN_PX)
 
     fbo = frame["fbo"]
     fbo.use()

@@ -26,7 +26,7 @@ void main() {
     } else if (v_part > 0.5 || n.z > 0.7) {
         col = roof_colour(v_kind, v_look.x);
     } else {
-        col = wall_colour(v_look.x);
+        col = wall_colour(v_kind, v_look.x);
         // windows: one per 3 m of wall and storey, fading out where they would shimmer
         float fp = length(fwidth(v_local));
         vec2 t = vec2(abs(n.x) > abs(n.y) ? v_local.y : v_local.x, v_local.z);

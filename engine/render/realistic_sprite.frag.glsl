@@ -54,7 +54,7 @@ void main() {
         float top = hl + hw * se;
         if (abs(b) > hw || a < -hl || a > top) discard;
         bool is_roof = (a + hl) / (top + hl) > roof_from * (1.0 - se) ;
-        col = is_roof ? roof_colour(v_kind, v_look.x) : wall_colour(v_look.x);
+        col = is_roof ? roof_colour(v_kind, v_look.x) : wall_colour(v_kind, v_look.x);
         n = is_roof ? vec3(0.0, 0.0, 1.0) : normalize(vec3(-u_forward.xy, 0.0));
     }
 #endif

@@ -13,7 +13,7 @@ out vec4 f_colour;
 // (arable sub-land-use 0-28); 48 + permanent crop (0-9).
 const vec4 COLOUR[64] = vec4[64](
     vec4(0.50, 0.50, 0.50, 0.5), vec4(0.55, 0.53, 0.50, 0.5), vec4(0.70, 0.66, 0.38, 0.5), vec4(0.44, 0.54, 0.27, 0.5),
-    vec4(0.38, 0.53, 0.20, 0.5), vec4(0.08, 0.11, 0.05, 0.5), vec4(0.44, 0.46, 0.27, 0.5), vec4(0.36, 0.46, 0.23, 0.5),
+    vec4(0.38, 0.53, 0.20, 0.5), vec4(0.11, 0.18, 0.07, 0.5), vec4(0.44, 0.46, 0.27, 0.5), vec4(0.36, 0.46, 0.23, 0.5),
     vec4(0.56, 0.54, 0.50, 0.5), vec4(0.05, 0.16, 0.20, 0.5), vec4(0.5), vec4(0.5), vec4(0.5), vec4(0.5), vec4(0.5), vec4(0.5),
     // arable crops: generic, soft wheat, durum, rye, barley, oats, grain maize, other cereals,
     vec4(0.70, 0.66, 0.38, 0.04), vec4(0.80, 0.72, 0.40, 0.04), vec4(0.82, 0.71, 0.38, 0.04), vec4(0.71, 0.68, 0.43, 0.04),
@@ -35,7 +35,7 @@ const vec4 COLOUR[64] = vec4[64](
 // noise scale (m), noise contrast, row period (m), row contrast (negative: darker bands)
 const vec4 CEREAL = vec4(35.0, 0.09, 18.0, -0.25), ROWS = vec4(30.0, 0.08, 0.75, 0.35), NONE = vec4(20.0, 0.1, 1.0, 0.0);
 const vec4 PATTERN[64] = vec4[64](
-    NONE, vec4(6.0, 0.15, 1.0, 0.0), CEREAL, NONE, vec4(40.0, 0.22, 1.0, 0.0), vec4(8.0, 0.35, 1.0, 0.0),
+    NONE, vec4(6.0, 0.15, 1.0, 0.0), CEREAL, NONE, vec4(40.0, 0.22, 1.0, 0.0), vec4(5.0, 0.45, 1.0, 0.0),
     vec4(10.0, 0.3, 1.0, 0.0), vec4(14.0, 0.25, 1.0, 0.0), vec4(14.0, 0.25, 1.0, 0.0), vec4(9.0, 0.0, 1.0, 0.0),
     NONE, NONE, NONE, NONE, NONE, NONE,
     CEREAL, CEREAL, CEREAL, CEREAL, CEREAL, CEREAL, ROWS, CEREAL,
@@ -98,7 +98,7 @@ void main() {
     if (v_world.z < v_ground - 1.0) col = vec3(0.36, 0.30, 0.24);   // the landscape's cut edge
     bool mark = u_right.w > 0.5 && changed;
     col = mark ? u_changed.rgb : col;
-    col *= light(n, lu == 5u ? 0.6 : 1.0);
+    col *= light(n, lu == 5u ? 0.75 : 1.0);   // forest ground: a canopy, where sprites thin out
     col = mix(col, lake, mark ? 0.0 : wet);
     f_colour = vec4(mix(col, v_haze.rgb, v_haze.a), 1.0);
 }

@@ -11,8 +11,9 @@ Two halves: :func:`build_scene` is numpy only (any thread) and makes a :class:`S
   rank (for thinning far away), placed by a counter-based hash of (seed, cell, slot): a cell
   that did not change between scenarios gets the very same trees, so baseline and policy views
   differ only where the land use did.
-* Instances are sorted by mesh group and then by tile (16 x 16 cells), so that a view can pick,
-  per tile, meshes near the observer and sprites far away with one indirect draw per group.
+* Instances are sorted by mesh group, then by tile (16 x 16 cells), then by rank, so that a view
+  can pick, per tile, meshes near the observer and sprites far away with one indirect draw per
+  group, and draw only the leading share of a far tile's sprites (those of lowest rank).
 """
 from __future__ import annotations
 
@@ -31,8 +32,10 @@ LODS = (1, 2, 4, 8)   # terrain vertex strides
 SKIRT = 1 << 30    # vertex ids at or above this are skirt copies of id - SKIRT
 
 # instance kinds (the shaders switch on them) and the mesh group each is drawn with
-CONIFER, BROADLEAF, BUSH, ORCHARD, HOUSE, BLOCK = range(6)
-GROUP_OF_KIND = np.array([0, 1, 1, 1, 2, 3])
+CONIFER, BROADLEAF, BUSH, ORCHARD, HOUSE, BLOCK, FLAT_HOUSE = range(7)
+GROUP_OF_KIND = np.array([0, 1, 1, 1, 2, 3, 3])
+#: South of this latitude houses have flat roofs and stone walls (the Mediterranean).
+FLAT_ROOFS_SOUTH_OF = 42.0
 GROUPS = ("conifer", "broadleaf", "house", "block")
 INSTANCE_FLOATS = 12   # pos_h (x, y, z, height), shape (radius, half length, yaw, kind), look (tint, changed, rank, 0)
 
@@ -400,15 +403,16 @@ def _vegetation(out: _Instances, landuse, sub, edge, dem, seed, cellsize, tree_l
     out.add(s, np.where(con, CONIFER, BROADLEAF), h, np.where(con, h * 0.2, h * (0.32 + 0.1 * t2)))
 
 
-def _buildings(out: _Instances, landuse, seed, cellsize):
-    """Houses on artificial surfaces, denser and taller towards the core of larger towns."""
+def _buildings(out: _Instances, landuse, seed, cellsize, flat_roofs: bool):
+    """Houses on artificial surfaces, denser and taller towards the core of larger towns;
+    flat-roofed stone houses where ``flat_roofs`` (the Mediterranean)."""
     art = landuse == LU["artificial_surfaces"]
     if not art.any():
         return
     depth = ndimage.distance_transform_cdt(art, metric="chessboard")   # 1 on the rim
     labels, _ = ndimage.label(art)
     size = np.bincount(labels.ravel())[labels]                          # patch cells
-    core = art & (depth >= 4) & (size >= 150)
+    core = art & (depth >= 6) & (size >= 300)
     # a street grid per town quarter: buildings face the streets (0 or 90 degrees)
     qr, qc = np.indices(art.shape) // 6
     quarter_yaw = np.where(uniform(seed, qr, qc, 7) < 0.5, 0.0, np.pi / 2).astype(np.float32)
@@ -417,13 +421,14 @@ def _buildings(out: _Instances, landuse, seed, cellsize):
     occ = np.clip(0.35 + 0.17 * (depth - 1), 0.35, 0.85)
     s = Slots(houses, 2, seed, 600, occ[houses], cellsize, jitter=0.25)
     t1, t2, t3, t4 = s.u(), s.u(), s.u(), s.u()
-    out.add(s, HOUSE, 4.5 + 3.5 * t1 + 1.5 * (depth[s.r, s.c] > 2), 3.2 + 1.6 * t2,
-            half_length=4.0 + 2.5 * t3, yaw=quarter_yaw[s.r, s.c] + (t4 - 0.5) * 0.12)
+    out.add(s, FLAT_HOUSE if flat_roofs else HOUSE, 4.5 + 3.5 * t1 + 1.5 * (depth[s.r, s.c] > 2),
+            3.2 + 1.6 * t2, half_length=4.0 + 2.5 * t3, yaw=quarter_yaw[s.r, s.c] + (t4 - 0.5) * 0.12)
 
     s = Slots(core, 1, seed, 700, 0.9, cellsize, jitter=0.1)
     t1, t2, t3 = s.u(), s.u(), s.u()
     storeys = 3 + np.floor(t1 * (2 + np.minimum(depth[s.r, s.c], 8) * 0.6))
-    out.add(s, BLOCK, storeys * 3.0, 5.0 + 2.0 * t2, half_length=6.5 + 2.0 * t3, yaw=quarter_yaw[s.r, s.c])
+    out.add(s, FLAT_HOUSE if flat_roofs else BLOCK, storeys * 3.0, 5.0 + 2.0 * t2,
+            half_length=6.5 + 2.0 * t3, yaw=quarter_yaw[s.r, s.c])
 
     # gardens: a tree now and then among the houses
     s = Slots(houses, 2, seed, 800, 0.06, cellsize)
@@ -452,14 +457,15 @@ def build_scene(landscape, scenario: str) -> SceneData:
 
     found = _Instances()
     _vegetation(found, landuse, sub, edge, heights, seed, cs, float(landscape.tree_line))
-    _buildings(found, landuse, seed, cs)
+    _buildings(found, landuse, seed, cs, flat_roofs=landscape.lat < FLAT_ROOFS_SOUTH_OF)
     rc, table = found.table()
 
     tr, tc = (rows + TILE - 1) // TILE, (cols + TILE - 1) // TILE
     tile = (rc[:, 0] // TILE) * tc + rc[:, 1] // TILE
     group = GROUP_OF_KIND[table[:, 7].astype(np.int64)]
     key = group * (tr * tc) + tile
-    order = np.argsort(key.astype(np.uint16 if key.max(initial=0) < 65536 else np.uint32), kind="stable")
+    rank_bits = (table[:, 10] * 4096).astype(np.int64)
+    order = np.argsort(key * 4096 + rank_bits, kind="stable")
     data, rc, key = table[order], rc[order], key[order]
     data[:, 2] = bilinear(heights, data[:, 0], data[:, 1], cs)
     data[:, 9] = changed[rc[:, 0], rc[:, 1]]

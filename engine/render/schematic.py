@@ -47,7 +47,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background,
                                visibility=20000.0))
     stage.ubo.bind_to_uniform_block(0)
-    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, cam)
+    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, cam, THIN_PX)
 
     gbuffer = frame["gbuffer"]
     gbuffer.use()

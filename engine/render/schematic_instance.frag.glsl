@@ -15,6 +15,7 @@ in vec4 v_haze;
 vec3 symbol_colour(float kind, float part) {
     if (kind == 0.0) return part > 0.5 ? vec3(0.24, 0.48, 0.30) : vec3(0.50, 0.38, 0.28);
     if (kind < 4.0) return part > 0.5 ? vec3(0.44, 0.66, 0.32) : vec3(0.50, 0.38, 0.28);
+    if (kind == 6.0) return part > 0.5 ? vec3(0.90, 0.84, 0.70) : vec3(0.96, 0.93, 0.86);   // flat stone roofs
     return part > 0.5 ? vec3(0.74, 0.38, 0.30) : vec3(0.95, 0.92, 0.85);
 }
 

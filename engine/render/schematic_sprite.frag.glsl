@@ -39,7 +39,7 @@ void main() {
     float top = hl + hw * se;
     if (abs(b) > hw || a < -hl || a > top) discard;
     bool roof = (a + hl) / (top + hl) > (v_kind == 4.0 ? 0.55 : 0.85) * (1.0 - se);
-    col = roof ? vec3(0.74, 0.38, 0.30) : vec3(0.95, 0.92, 0.85) * lit;
+    col = roof ? (v_kind == 6.0 ? vec3(0.90, 0.84, 0.70) : vec3(0.74, 0.38, 0.30)) : vec3(0.95, 0.92, 0.85) * lit;
     part = roof ? 1.0 : 0.0;
 #endif
     col *= 0.94 + 0.12 * v_look.x;
