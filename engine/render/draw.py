@@ -232,7 +232,8 @@ def _distance(boxes: np.ndarray, eye: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class DrawPlan:
-    terrain: np.ndarray              # uint32 (k, 5) DrawElementsIndirect commands
+    terrain: dict[int, np.ndarray]   # chunk variant (TERRAIN_WATER | TERRAIN_ALPINE bits) ->
+                                     # uint32 (k, 5) DrawElementsIndirect commands
     meshes: dict[str, np.ndarray]    # group -> uint32 (k, 5) DrawElementsIndirect commands
     sprites: dict[str, np.ndarray]   # group -> uint32 (k, 5) DrawArraysIndirect commands (points),
                                      # padded to the 20-byte stride moderngl gives every indirect draw
@@ -240,13 +241,13 @@ class DrawPlan:
     sprite_instances: int
 
 
-def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, cam: Camera,
-              thin_px: float) -> DrawPlan:
+def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, chunk_variants: np.ndarray,
+              cam: Camera, thin_px: float, density: float) -> DrawPlan:
     """Cull and choose detail for one view; commands sorted near to far (early depth test).
 
     Far tiles draw only the share of their sprites that the sprite shader would keep at the
-    tile's largest projected size (``thin_px``, see sprite.vert.glsl): instances are sorted by
-    rank within a tile, so that share is the tile's leading range.
+    tile's largest projected size (``thin_px``, ``density``: see sprite.vert.glsl): instances
+    are sorted by rank within a tile, so that share is the tile's leading range.
     """
     planes = _planes(cam.view_projection)
     focal = cam.focal_px
@@ -261,7 +262,9 @@ def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, cam: 
     order = np.argsort(dist, kind="stable")
     first, count = mesh.commands[idx[order], lod[order], 0], mesh.commands[idx[order], lod[order], 1]
     z = np.zeros_like(first)
-    terrain = np.stack([count, z + 1, first, z, z], -1).astype(np.uint32)
+    commands = np.stack([count, z + 1, first, z, z], -1).astype(np.uint32)
+    variant = chunk_variants[idx[order]]
+    terrain = {int(v): commands[variant == v] for v in np.unique(variant)}
 
     tvis = _visible(data.tile_boxes, planes)
     tdist = np.maximum(_distance(data.tile_boxes, cam.eye), 1.0)
@@ -281,6 +284,7 @@ def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, cam: 
         meshes[name] = np.stack([zz + n_index, c, zz, zz, s], -1).astype(np.uint32)
         far = ~near & (cnt > 0)
         keep = np.clip(((proj[far] * 1.08 + 1.0) / thin_px) ** 2, THIN_FLOOR, 1.0)
+        keep *= density + (1.0 - density) * keep
         share = np.minimum(np.ceil(cnt[far] * keep * 1.05 + 1), cnt[far]).astype(np.int64)
         zf = np.zeros_like(share)
         sprites[name] = np.stack([share, zf + 1, start[far], zf, zf], -1).astype(np.uint32)
@@ -290,14 +294,29 @@ def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, cam: 
                     mesh_instances=n_mesh, sprite_instances=n_sprite)
 
 
-def chunk_boxes(data: SceneData, mesh: TerrainMesh) -> np.ndarray:
-    """Terrain chunk boxes with their height range (for culling)."""
-    out = np.empty((len(mesh.boxes), 6), np.float32)
+TERRAIN_WATER, TERRAIN_ALPINE = 1, 2
+#: The shader defines of each chunk variant bit.
+VARIANT_DEFINES = {TERRAIN_WATER: "TERRAIN_WATER", TERRAIN_ALPINE: "TERRAIN_ALPINE"}
+
+
+def variant_defines(variant: int) -> tuple[str, ...]:
+    return tuple(d for bit, d in VARIANT_DEFINES.items() if variant & bit)
+
+
+def chunk_boxes(data: SceneData, mesh: TerrainMesh) -> tuple[np.ndarray, np.ndarray]:
+    """Terrain chunk boxes with their height range (for culling), and each chunk's variant:
+    whether it has water, whether it reaches the tree line. A chunk without is drawn by a
+    shader compiled without that part, which a CPU rasteriser would otherwise run regardless."""
+    boxes = np.empty((len(mesh.boxes), 6), np.float32)
+    variants = np.zeros(len(mesh.boxes), np.int64)
     for i, (r0, r1, c0, c1) in enumerate(mesh.chunk_cells):
         h = data.heights[r0:r1 + 1, c0:c1 + 1]
-        out[i] = (mesh.boxes[i, 0], mesh.boxes[i, 1], h.min() - 4 * data.cellsize,
-                  mesh.boxes[i, 2], mesh.boxes[i, 3], h.max())
-    return out
+        boxes[i] = (mesh.boxes[i, 0], mesh.boxes[i, 1], h.min() - 4 * data.cellsize,
+                    mesh.boxes[i, 2], mesh.boxes[i, 3], h.max())
+        near = data.landuse[max(r0 - 1, 0):r1 + 2, max(c0 - 1, 0):c1 + 2]
+        variants[i] = ((TERRAIN_WATER if (near == 9).any() else 0)
+                       | (TERRAIN_ALPINE if h.max() > data.tree_line - 120 else 0))
+    return boxes, variants
 
 
 # --- GL objects kept between views (render thread only) -------------------------------------
@@ -396,7 +415,7 @@ class StagedScene:
         self.data = data
         self.gpu = GpuScene(stage.ctx, data)
         self.mesh = terrain_mesh(data.rows, data.cols, data.cellsize)
-        self.chunk_boxes = chunk_boxes(data, self.mesh)
+        self.chunk_boxes, self.chunk_variants = chunk_boxes(data, self.mesh)
         self.vaos: dict[tuple, object] = {}
 
     def terrain_vao(self, prog):

@@ -11,11 +11,13 @@ import moderngl
 import numpy as np
 
 from .camera import Camera
-from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, view_block
+from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, variant_defines, view_block
 
 #: Sprites smaller than this (px) are thinned (fewer, larger): same cover, fewer points.
 THIN_PX = 8.0
 #: The sprite shape compiled for each instance group.
+#: The cover thinned sprites keep: the ground beneath is painted like a canopy.
+DENSITY = 0.6
 SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SHAPE_BUILDING",
                 "block": "SHAPE_BUILDING"}
 
@@ -35,7 +37,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     frame = stage.frame(("realistic", cam.width, cam.height), _frame(cam.width, cam.height))
     stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background))
     stage.ubo.bind_to_uniform_block(0)
-    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, cam, THIN_PX)
+    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, staged.chunk_variants, cam, THIN_PX, DENSITY)
 
     fbo = frame["fbo"]
     fbo.use()
@@ -59,13 +61,14 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
         if len(cmds):
             prog = stage.program("sprite.vert.glsl", "realistic_sprite.frag.glsl", SPRITE_SHAPE[name])
             prog["u_thin"].value = THIN_PX
+            prog["u_density"].value = DENSITY
             staged.sprite_vao(prog).render_indirect(
                 stage.command_buffer(f"sprites-{name}", cmds), moderngl.POINTS, count=len(cmds))
 
-    if len(plan.terrain):
-        prog = stage.program("terrain.vert.glsl", "realistic_terrain.frag.glsl")
+    for variant, cmds in plan.terrain.items():
+        prog = stage.program("terrain.vert.glsl", "realistic_terrain.frag.glsl", *variant_defines(variant))
         staged.terrain_vao(prog).render_indirect(
-            stage.command_buffer("terrain", plan.terrain), moderngl.TRIANGLE_STRIP, count=len(plan.terrain))
+            stage.command_buffer(f"terrain-{variant}", cmds), moderngl.TRIANGLE_STRIP, count=len(cmds))
 
     sky = stage.program("sky.vert.glsl", "realistic_sky.frag.glsl")
     stage.sky_vao(sky).render(moderngl.TRIANGLES, vertices=3)

@@ -3,7 +3,8 @@
 // each land use, crop and permanent crop picks its colour and pattern parameters from tables,
 // and one pattern serves all: noise for growth and soil, rows or tramlines across the parcel,
 // margins along parcel sides (grass strips, hedges, streets), rock and snow by height and slope,
-// and water, which reflects the sky.
+// and water, which reflects the sky. Chunks without water, or below the tree line, are drawn by
+// a build of this shader without those parts (TERRAIN_WATER, TERRAIN_ALPINE).
 #include common.glsl
 #include terrain_common.glsl
 
@@ -73,16 +74,21 @@ void main() {
     float margin = clamp((M.w - parcel_edge_distance(p, cell.b)) / fp + 0.5, 0.0, 1.0) * clamp(2.0 * M.w / fp, 0.0, 1.0);
     col = mix(col, M.rgb, 0.75 * margin * step(0.01, M.w));
 
-    // above the tree line: alpine meadow, then rock on the steeper ground, then snow
+    // open land: rock, lighter scree on the steeper ground
     vec3 rock = vec3(0.55, 0.53, 0.50) * (0.85 + 0.3 * noise);
     rock = mix(rock, vec3(0.70, 0.68, 0.64), smoothstep(0.3, 0.5, slope) * 0.5);
+    col = lu == 8u ? mix(rock, col, 0.25) : col;
+#ifdef TERRAIN_ALPINE
+    // above the tree line: alpine meadow, then rock on the steeper ground, then snow
     float alpine = smoothstep(u_grid.w - 60.0, u_grid.w + 120.0, v_ground + 60.0 * (noise - 0.5));
     alpine *= (lu >= 4u && lu <= 7u) ? 1.0 : 0.0;
     col = mix(col, mix(vec3(0.47, 0.52, 0.30), rock, smoothstep(0.05, 0.25, slope)), alpine);
-    col = lu == 8u ? mix(rock, col, 0.25) : col;
     float snow = smoothstep(u_grid.w + 650.0, u_grid.w + 800.0, v_ground + 80.0 * noise) * (1.0 - smoothstep(0.25, 0.4, slope));
     col = mix(col, vec3(0.93, 0.95, 0.98), snow);
+#endif
 
+    bool mark = u_right.w > 0.5 && changed;
+#ifdef TERRAIN_WATER
     // water: still, with a little ripple, reflecting the sky
     vec3 view = normalize(v_world - u_eye.xyz);
     float ripple = 0.035 * clamp(1.0 - fp / 1.5, 0.0, 1.0);   // none where it would alias
@@ -94,11 +100,13 @@ void main() {
     vec3 lake = mix(deep * (0.5 + 0.5 * u_sun.w) * (0.85 + 0.3 * noise), sky, fresnel)
               + u_sun_rgb.rgb * pow(max(dot(refl, u_sun.xyz), 0.0), 300.0) * 2.0 * u_sun.w;
     float wet = lu == 9u ? 1.0 : 0.0;
+#endif
 
     if (v_world.z < v_ground - 1.0) col = vec3(0.36, 0.30, 0.24);   // the landscape's cut edge
-    bool mark = u_right.w > 0.5 && changed;
     col = mark ? u_changed.rgb : col;
     col *= light(n, lu == 5u ? 0.75 : 1.0);   // forest ground: a canopy, where sprites thin out
+#ifdef TERRAIN_WATER
     col = mix(col, lake, mark ? 0.0 : wet);
+#endif
     f_colour = vec4(mix(col, v_haze.rgb, v_haze.a), 1.0);
 }

@@ -1,8 +1,9 @@
 """The schematic style (the role of Lenné3D): an illustration, so that nobody over-reads detail
 the generator invented.
 
-Two passes. The first draws flat, banded colours into one texture and, into a second, per pixel
-the object id (land use, tree, building part), a coarse normal and the log depth. The second, a
+Two passes. The first draws flat, banded colours onto bare paper (the sky) in one texture and,
+into a second, per pixel the object id (land use, tree, building part), a coarse normal and the
+log depth. The second, a
 full-screen pass, inks outlines where the id changes (land-use borders, tree and house
 silhouettes), where the depth jumps (ridges in front of valleys) and where the surface turns
 sharply (roof against wall).
@@ -17,8 +18,13 @@ from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, view_block
 
 #: Fewer, larger symbols than the realistic style: an illustration does not count trees.
 THIN_PX = 9.0
+#: The cover thinned sprites keep: the ground beneath is painted like a canopy.
+DENSITY = 0.4
 SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SHAPE_BUILDING",
                 "block": "SHAPE_BUILDING"}
+
+#: The paper of the illustration (schematic_common.glsl): the sky, and what far things fade to.
+PAPER = (0.96, 0.95, 0.91)
 
 #: Legend swatches: the palette of schematic_common.glsl.
 LEGEND_RGB = {1: (204, 133, 122), 2: (245, 232, 158), 3: (232, 179, 107), 4: (204, 224, 122),
@@ -35,7 +41,10 @@ def _frame(width: int, height: int):
         depth = ctx.depth_renderbuffer((width, height))
         out = ctx.renderbuffer((width, height), 4)
         return {"gbuffer": ctx.framebuffer([colour, aux], depth), "colour": colour, "aux": aux,
-                "depth": depth, "out": out, "post": ctx.framebuffer([out])}
+                "depth": depth, "out": out, "post": ctx.framebuffer([out]),
+                # to clear each attachment to its own value: the sky is bare paper
+                "paper": ctx.framebuffer([colour]), "far": ctx.framebuffer([aux]),
+                "near": ctx.framebuffer([], depth)}
     return make
 
 
@@ -47,12 +56,14 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background,
                                visibility=20000.0))
     stage.ubo.bind_to_uniform_block(0)
-    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, cam, THIN_PX)
+    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, staged.chunk_variants, cam, THIN_PX, DENSITY)
 
+    frame["paper"].clear(*(background or PAPER), 1.0)
+    frame["far"].clear(0.0, 0.0, 1.0, 1.0)           # id 0, farthest depth
+    frame["near"].clear(depth=1.0)
     gbuffer = frame["gbuffer"]
     gbuffer.use()
     ctx.viewport = (0, 0, cam.width, cam.height)
-    gbuffer.clear(depth=1.0)
     ctx.enable_only(moderngl.DEPTH_TEST | moderngl.PROGRAM_POINT_SIZE)
     ctx.depth_func = "<="
     staged.gpu.cells.use(1)
@@ -69,15 +80,15 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
         if len(cmds):
             prog = stage.program("sprite.vert.glsl", "schematic_sprite.frag.glsl", SPRITE_SHAPE[name])
             prog["u_thin"].value = THIN_PX
+            prog["u_density"].value = DENSITY
             staged.sprite_vao(prog).render_indirect(
                 stage.command_buffer(f"sprites-{name}", cmds), moderngl.POINTS, count=len(cmds))
     staged.gpu.heights.use(0)
-    if len(plan.terrain):
+    terrain = np.concatenate(list(plan.terrain.values())) if plan.terrain else np.zeros((0, 5), np.uint32)
+    if len(terrain):
         prog = stage.program("terrain.vert.glsl", "schematic_terrain.frag.glsl")
         staged.terrain_vao(prog).render_indirect(
-            stage.command_buffer("terrain", plan.terrain), moderngl.TRIANGLE_STRIP, count=len(plan.terrain))
-    sky = stage.program("sky.vert.glsl", "schematic_sky.frag.glsl")
-    stage.sky_vao(sky).render(moderngl.TRIANGLES, vertices=3)
+            stage.command_buffer("terrain", terrain), moderngl.TRIANGLE_STRIP, count=len(terrain))
 
     frame["post"].use()
     ctx.disable(moderngl.DEPTH_TEST)

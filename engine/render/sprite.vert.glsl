@@ -1,7 +1,8 @@
 #version 330
 // Far trees and buildings as point sprites: one vertex each. The sprite is sized to the
 // object's projected height and width; where that is under u_thin pixels, only a share of the
-// instances (by their random rank) is drawn, each larger, so the cover stays the same.
+// instances (by their random rank) is drawn, each as large as u_thin: the cover they would have
+// had times u_density (< 1 where the ground below is painted like them, as forest canopy is).
 #include common.glsl
 
 in vec4 i_pos_h;
@@ -9,6 +10,7 @@ in vec4 i_shape;
 in vec4 i_look;
 
 uniform float u_thin;    // pixels
+uniform float u_density; // cover kept of thinned sprites
 
 out vec2 v_axis;         // object's up direction on screen (point-coordinate units, y up)
 out vec3 v_size;         // half length, half width (sprite units), view elevation sine
@@ -32,7 +34,7 @@ void main() {
     float size = max(along, across) * 1.08 + 1.0;
     if (size < u_thin) {
         float keep = max(size * size / (u_thin * u_thin), 0.1);
-        if (i_look.z > keep) { gl_Position = vec4(2.0, 2.0, 2.0, 1.0); return; }
+        if (i_look.z > keep * mix(u_density, 1.0, keep)) { gl_Position = vec4(2.0, 2.0, 2.0, 1.0); return; }
         float grow = inversesqrt(keep);
         along *= grow; across *= grow; size = max(along, across) * 1.08 + 1.0;
     }
