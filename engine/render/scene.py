@@ -11,7 +11,7 @@ Two halves: :func:`build_scene` is numpy only (any thread) and makes a :class:`S
   rank (for thinning far away), placed by a counter-based hash of (seed, cell, slot): a cell
   that did not change between scenarios gets the very same trees, so baseline and policy views
   differ only where the land use did.
-* Instances are sorted by mesh group, then by tile (16 x 16 cells), then by rank, so that a view
+* Instances are sorted by mesh group, then by tile (16 x 16 cells), then by rank (in 64 steps), so that a view
   can pick, per tile, meshes near the observer and sprites far away with one indirect draw per
   group, and draw only the leading share of a far tile's sprites (those of lowest rank).
 """
@@ -190,8 +190,11 @@ def parcels(landuse: np.ndarray, sub_index: np.ndarray, seed: int):
     rows, cols = landuse.shape
     r, c = np.indices((rows, cols))
     br, bc = r // PARCEL_BLOCK, c // PARCEL_BLOCK
-    along_x = uniform(seed, br, bc, 11) < 0.5           # long side east-west
-    u_w, u_l = uniform(seed, br, bc, 12), uniform(seed, br, bc, 13)
+    # draws per block (and per block and strip), looked up per cell
+    blocks = np.indices(((rows - 1) // PARCEL_BLOCK + 1, (cols - 1) // PARCEL_BLOCK + 1))
+    along_x = (uniform(seed, *blocks, 11) < 0.5)[br, bc]           # long side east-west
+    u_w, u_l = uniform(seed, *blocks, 12)[br, bc], uniform(seed, *blocks, 13)[br, bc]
+    u_shift = uniform(seed, blocks[0][..., None], blocks[1][..., None], np.arange(PARCEL_BLOCK), 14)
     wmin = np.zeros((rows, cols), np.int64) + 1
     wspan, lmin, lspan = wmin.copy(), wmin + 3, wmin * 9
     for code, ((w0, w1), (l0, l1)) in PARCELS.items():
@@ -202,7 +205,7 @@ def parcels(landuse: np.ndarray, sub_index: np.ndarray, seed: int):
     across = np.where(along_x, r - br * PARCEL_BLOCK, c - bc * PARCEL_BLOCK)
     along = np.where(along_x, c - bc * PARCEL_BLOCK, r - br * PARCEL_BLOCK)
     strip = across // width
-    shift = (uniform(seed, br, bc, strip, 14) * length).astype(np.int64)
+    shift = (u_shift[br, bc, strip] * length).astype(np.int64)
     segment = (along + shift) // length
     field = ((br * 4099 + bc) * 64 + strip) * 64 + segment
     field = np.where(np.isin(landuse, list(PARCELS)), field * 16 + landuse, -1 - landuse.astype(np.int64))
@@ -281,13 +284,16 @@ def terrain_mesh(rows: int, cols: int, cellsize: float) -> TerrainMesh:
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 
 
+SLOT_DRAWS = 8   # uniforms drawn per slot beyond occupancy and jitter
+
+
 @njit(cache=True)
 def _slot_kernel(r, c, occupancy, n, cols, rows, seed_hash, salt, jitter, cellsize):
-    """The kept slots of the given cells: their cell, slot, hash and position."""
+    """The kept slots of the given cells: cell, position and SLOT_DRAWS uniforms each."""
     m = len(r) * n * n
     rr, cc = np.empty(m, np.int64), np.empty(m, np.int64)
-    hh = np.empty(m, np.uint64)
     xs, ys = np.empty(m, np.float32), np.empty(m, np.float32)
+    draws = np.empty((m, SLOT_DRAWS), np.float32)
     scale = 1.0 / (1 << 24)
     kept = 0
     for i in range(len(r)):
@@ -298,18 +304,20 @@ def _slot_kernel(r, c, occupancy, n, cols, rows, seed_hash, salt, jitter, cellsi
                 continue
             ju = float(_mix1(h + np.uint64(2) * _GOLDEN) >> np.uint64(40)) * scale
             jv = float(_mix1(h + np.uint64(3) * _GOLDEN) >> np.uint64(40)) * scale
-            rr[kept], cc[kept], hh[kept] = r[i], c[i], h
+            for d in range(SLOT_DRAWS):
+                draws[kept, d] = float(_mix1(h + np.uint64(4 + d) * _GOLDEN) >> np.uint64(40)) * scale
+            rr[kept], cc[kept] = r[i], c[i]
             xs[kept] = (c[i] + ((k % n) + 0.5 + (ju - 0.5) * jitter) / n) * cellsize
             ys[kept] = (rows - 1 - r[i] + ((k // n) + 0.5 + (jv - 0.5) * jitter) / n) * cellsize
             kept += 1
-    return rr[:kept], cc[:kept], hh[:kept], xs[:kept], ys[:kept]
+    return rr[:kept], cc[:kept], xs[:kept], ys[:kept], draws[:kept]
 
 
 class Slots:
     """Jittered n x n sub-cell slots of some cells, each kept with its cell's occupancy.
 
-    Each slot has one 64-bit hash of (seed, cell, slot, salt); :meth:`u` draws any number of
-    independent uniforms from it, so a slot's tree depends on nothing but the slot.
+    Each slot hashes (seed, cell, slot, salt) once; :meth:`u` hands out its independent
+    uniforms, so a slot's tree depends on nothing but the slot.
     """
 
     def __init__(self, mask: np.ndarray, n: int, seed: int, salt: int, occupancy, cellsize: float,
@@ -318,19 +326,17 @@ class Slots:
         r, c = np.nonzero(mask)
         occ = np.ascontiguousarray(np.broadcast_to(np.asarray(occupancy, np.float64), r.shape))
         seed_hash = _mix(np.uint64(seed & 0xFFFFFFFFFFFFFFFF) + _GOLDEN)
-        self.r, self.c, self.h, self.x, self.y = _slot_kernel(
+        self.r, self.c, self.x, self.y, self.draws = _slot_kernel(
             r.astype(np.int64), c.astype(np.int64), occ, n, cols, rows, seed_hash, salt, jitter, cellsize)
-        self.i = 3   # draws 1-3 went to occupancy and jitter
+        self.i = 0
 
     def __len__(self) -> int:
         return len(self.r)
 
     def u(self) -> np.ndarray:
-        """The next independent uniform [0, 1) per slot."""
+        """The slot's next independent uniform in [0, 1)."""
         self.i += 1
-        with np.errstate(over="ignore"):
-            h = _mix(self.h + np.uint64(self.i) * _GOLDEN)
-        return (h >> np.uint64(40)).astype(np.float32) * np.float32(1.0 / (1 << 24))
+        return self.draws[:, self.i - 1]
 
 
 class _Instances:
@@ -436,6 +442,39 @@ def _buildings(out: _Instances, landuse, seed, cellsize, flat_roofs: bool):
     out.add(s, BROADLEAF, h, h * 0.33)
 
 
+RANK_BUCKETS = 64
+
+
+@njit(cache=True)
+def _sort_instances(table, rc, key, n_keys, heights, changed, cellsize):
+    """Instances by (key, rank): a counting sort over key and rank bucket, which keeps the
+    generation order within a bucket (deterministic). Also fills in each instance's ground
+    height and changed flag, and returns per key the count and the tallest (height + radius)."""
+    n = len(table)
+    bucket = np.empty(n, np.int64)
+    slots = np.zeros(n_keys * RANK_BUCKETS + 1, np.int64)
+    for i in range(n):
+        b = key[i] * RANK_BUCKETS + min(int(table[i, 10] * RANK_BUCKETS), RANK_BUCKETS - 1)
+        bucket[i] = b
+        slots[b + 1] += 1
+    for b in range(1, len(slots)):
+        slots[b] += slots[b - 1]
+    out = np.empty_like(table)
+    counts = np.zeros(n_keys, np.int64)
+    tallest = np.zeros(n_keys, np.float32)
+    z = _bilinear(heights, table[:, 0].astype(np.float64), table[:, 1].astype(np.float64), cellsize)
+    for i in range(n):
+        j = slots[bucket[i]]
+        slots[bucket[i]] += 1
+        out[j] = table[i]
+        out[j, 2] = z[i]
+        out[j, 9] = 1.0 if changed[rc[i, 0], rc[i, 1]] else 0.0
+        k = key[i]
+        counts[k] += 1
+        tallest[k] = max(tallest[k], table[i, 3] + table[i, 4])
+    return out, counts, tallest
+
+
 def build_scene(landscape, scenario: str) -> SceneData:
     """Everything a view of this scenario needs, as numpy arrays (no GL)."""
     sc = landscape.scenarios[scenario]
@@ -462,20 +501,11 @@ def build_scene(landscape, scenario: str) -> SceneData:
 
     tr, tc = (rows + TILE - 1) // TILE, (cols + TILE - 1) // TILE
     tile = (rc[:, 0] // TILE) * tc + rc[:, 1] // TILE
-    group = GROUP_OF_KIND[table[:, 7].astype(np.int64)]
-    key = group * (tr * tc) + tile
-    rank_bits = (table[:, 10] * 4096).astype(np.int64)
-    order = np.argsort(key * 4096 + rank_bits, kind="stable")
-    data, rc, key = table[order], rc[order], key[order]
-    data[:, 2] = bilinear(heights, data[:, 0], data[:, 1], cs)
-    data[:, 9] = changed[rc[:, 0], rc[:, 1]]
-
-    counts = np.bincount(key, minlength=len(GROUPS) * tr * tc)
+    key = GROUP_OF_KIND[table[:, 7].astype(np.int64)] * (tr * tc) + tile
+    data, counts, tallest = _sort_instances(table, rc, key, len(GROUPS) * tr * tc, heights, changed, cs)
     counts = counts.reshape(len(GROUPS), tr * tc)
     starts = np.concatenate([[0], np.cumsum(counts.ravel())[:-1]]).reshape(counts.shape)
     ranges = np.stack([starts, counts], axis=-1)
-    tallest = np.zeros(len(GROUPS) * tr * tc, np.float32)
-    np.maximum.at(tallest, key, data[:, 3] + data[:, 4])
 
     # tile boxes: terrain range plus the tallest instance
     pad_r, pad_c = tr * TILE - rows, tc * TILE - cols
