@@ -270,3 +270,43 @@ def test_version_is_a_string():
 def test_policy_blocks_are_where_conftest_says():
     """Guards the other tests' assumptions about the synthetic landscape."""
     assert BLOCKS["water_bodies"][0] < N // 2 and POLICY_CHANGES
+
+
+# --- the generated presets ------------------------------------------------------------------
+
+@pytest.mark.parametrize("style", STYLES)
+def test_presets_render_under_a_sky(preset, style):
+    for scenario in ("baseline", preset.policies[-1]):
+        img = decode(render_view(preset, scenario, ViewParams(style=style, **SMALL)))
+        top = img[:10].reshape(-1, 3).mean(0)
+        assert img[-60:].std() > 8 and top.mean() > 170, (preset.spec.region, scenario)
+        assert np.abs(top - img[-40:].reshape(-1, 3).mean(0)).sum() > 60
+
+
+def test_presets_land_use_shares_from_above(preset):
+    params = ViewParams(style="schematic", pitch=90, format="png", width=360, height=360)
+    classes = classify(decode(render_view(preset, "baseline", params)))
+    r, c = ground_cells(preset, params)
+    shown = preset.baseline.landuse[r[r >= 0], c[r >= 0]]
+    seen = classes[(r >= 0) & (classes > 0)]
+    for code in np.unique(shown):
+        expected, got = np.mean(shown == code), np.mean(seen == code)
+        assert abs(got - expected) < 0.08, f"{preset.spec.region} land use {code}: {got:.3f} vs {expected:.3f}"
+
+
+def test_presets_highlight_only_changes(preset):
+    scenario = preset.policies[-1]
+    params = ViewParams(style="realistic", pitch=90, format="png", width=300, height=300)
+    plain = decode(render_view(preset, scenario, params))
+    marked = decode(render_view(preset, scenario, params.model_copy(update={"highlight": True})))
+    differs = np.abs(plain - marked).sum(-1) > 30
+    changed = preset.scenarios[scenario].changes != 0
+    if not changed.any():
+        assert not differs.any()
+        return
+    r, c = ground_cells(preset, params)
+    near = np.zeros_like(changed)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            near |= np.roll(np.roll(changed, dr, 0), dc, 1)
+    assert differs.any() and np.where(r >= 0, near[r, c], False)[differs].mean() > 0.97
