@@ -60,7 +60,7 @@ class ViewParams(BaseModel):
     style: Literal["realistic", "schematic"] = "realistic"
     poi: POI | None = None
     yaw: float = Field(0.0, allow_inf_nan=False, description="degrees clockwise from north")
-    pitch: float = Field(30.0, ge=-90, le=90, description="degrees, positive looks down")
+    pitch: float = Field(20.0, ge=-90, le=90, description="degrees, positive looks down")
     distance: float | None = Field(None, gt=0, le=MAX_DISTANCE, description="metres to the POI")
     aov: float = Field(45.0, gt=0, lt=180, description="full vertical angle of view, degrees")
     roll: float = Field(0.0, allow_inf_nan=False, description="degrees, clockwise")
@@ -260,6 +260,6 @@ def make_camera(params: ViewParams, poi: np.ndarray, extent: float, ground_at) -
     eye = poi - forward * distance
     clearance = eye[2] - ground_at(eye[0], eye[1])
     near = float(np.clip(0.3 * clearance, 0.5, 0.25 * distance))
-    far = distance + 2.5 * extent + 5000.0
+    far = max(distance + 2.5 * extent, 0.0) + 100_000.0   # the apron reaches the horizon
     return Camera(eye=eye, poi=poi, forward=forward, right=right, up=up, near=near, far=far,
                   aov=params.aov, width=params.width, height=params.height)

@@ -425,6 +425,14 @@ class StagedScene:
             self.vaos[key] = self.stage.ctx.vertex_array(prog, [], index_buffer=ibo, index_element_size=4)
         return self.vaos[key]
 
+    def apron_vao(self, prog):
+        key = ("apron", id(prog))
+        if key not in self.vaos:
+            self.vaos[key] = self.stage.ctx.vertex_array(
+                prog, [(self.gpu.apron_vertices, "3f", "a_pos")], index_buffer=self.gpu.apron_indices,
+                index_element_size=4)
+        return self.vaos[key]
+
     def mesh_vao(self, prog, group: str):
         key = (group, id(prog))
         if key not in self.vaos:

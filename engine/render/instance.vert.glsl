@@ -21,6 +21,7 @@ flat out float v_kind;
 out float v_part;
 out float v_up;        // 0 at the foot .. 1 at the top (crown shading)
 out vec4 v_haze;
+out float v_pixels;     // the object's size on screen
 
 void main() {
     float h = i_pos_h.w, r = i_shape.x;
@@ -51,4 +52,5 @@ void main() {
     vec3 d = world - u_eye.xyz;
     v_haze = vec4(haze_colour(d / length(d)), haze_amount(length(d), world.z - u_eye.z));
     gl_Position = u_vp * vec4(world, 1.0);
+    v_pixels = (h + r) * u_eye.w / max(gl_Position.w, 1e-3);
 }

@@ -2,7 +2,7 @@
 
 Order matters on a CPU rasteriser: near instance meshes first (they hide the most), then the
 far sprites (cheap, and under a forest canopy the costly terrain shading is then skipped), then
-the terrain chunks near to far, and the sky last, only where nothing was drawn (it sits on the
+the terrain chunks near to far, the apron of country around the landscape, and the sky last, only where nothing was drawn (it sits on the
 far plane), so its pixels are shaded once.
 """
 from __future__ import annotations
@@ -69,6 +69,9 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
         prog = stage.program("terrain.vert.glsl", "realistic_terrain.frag.glsl", *variant_defines(variant))
         staged.terrain_vao(prog).render_indirect(
             stage.command_buffer(f"terrain-{variant}", cmds), moderngl.TRIANGLE_STRIP, count=len(cmds))
+
+    apron = stage.program("apron.vert.glsl", "realistic_apron.frag.glsl")
+    staged.apron_vao(apron).render(moderngl.TRIANGLE_STRIP)
 
     sky = stage.program("sky.vert.glsl", "realistic_sky.frag.glsl")
     stage.sky_vao(sky).render(moderngl.TRIANGLES, vertices=3)

@@ -279,6 +279,39 @@ def terrain_mesh(rows: int, cols: int, cellsize: float) -> TerrainMesh:
                        np.array(boxes, np.float32), np.array(cells, np.int64))
 
 
+#: Distances (m) of the apron's rings beyond the landscape's edge.
+APRON_RINGS = (0.0, 400.0, 1600.0, 6000.0, 25000.0, 90000.0)
+
+
+def apron_mesh(heights: np.ndarray, cellsize: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ground around the landscape, out to the horizon, so that a low view does not end in a
+    cut edge over empty sky: the edge's heights carried outward, levelling off to their mean.
+    Returns vertices (n, 3) float32 and triangle-strip indices (restart -1) int32."""
+    rows, cols = heights.shape
+    # the border vertices in order around the landscape (vertices sit at cell centres)
+    ring = ([(0, c) for c in range(cols)] + [(r, cols - 1) for r in range(1, rows)]
+            + [(rows - 1, c) for c in range(cols - 2, -1, -1)] + [(r, 0) for r in range(rows - 2, 0, -1)])
+    rr, cc = np.array(ring).T
+    x, y = (cc + 0.5) * cellsize, (rows - rr - 0.5) * cellsize
+    z = heights[rr, cc].astype(np.float64)
+    centre = np.array([cols * cellsize / 2, rows * cellsize / 2])
+    out = np.stack([x - centre[0], y - centre[1]], -1)
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    verts = []
+    for d in APRON_RINGS:
+        level = np.exp(-d / 3000.0)
+        verts.append(np.stack([x + out[:, 0] * d, y + out[:, 1] * d, z * level + z.mean() * (1 - level) - 0.3 * (d > 0)], -1))
+    verts = np.concatenate(verts)
+    n = len(ring)
+    strips = []
+    for k in range(len(APRON_RINGS) - 1):
+        idx = np.r_[np.arange(n), 0]
+        s = np.empty(2 * len(idx), np.int64)
+        s[0::2], s[1::2] = k * n + idx, (k + 1) * n + idx
+        strips += [s, np.array([-1])]
+    return verts.astype(np.float32), np.concatenate(strips).astype(np.int32)
+
+
 # --- instances ------------------------------------------------------------------------------
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -541,8 +574,10 @@ class GpuScene:
         self.cells.repeat_x = self.cells.repeat_y = False
         payload = data.instances.tobytes() if len(data.instances) else np.zeros(INSTANCE_FLOATS, "f4").tobytes()
         self.instances = ctx.buffer(payload)
+        verts, strips = apron_mesh(data.heights, data.cellsize)
+        self.apron_vertices, self.apron_indices = ctx.buffer(verts.tobytes()), ctx.buffer(strips.tobytes())
         self.nbytes = self.heights.size[0] * self.heights.size[1] * 8 + len(payload)
 
     def release(self):
-        for obj in (self.heights, self.normals, self.cells, self.instances):
+        for obj in (self.heights, self.normals, self.cells, self.instances, self.apron_vertices, self.apron_indices):
             obj.release()

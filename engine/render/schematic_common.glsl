@@ -19,6 +19,7 @@ const vec3 PALETTE[10] = vec3[10](
     vec3(0.55, 0.76, 0.90));  // water bodies
 
 const float DEPTH_LOG_RANGE = 12.3;   // ln(200 km / 1 m)
+const float SMALL_PX = 16.0;          // trees and houses smaller than this get no outline
 
 // three bands of light, so that relief reads without photographic shading
 float banded(vec3 n) {

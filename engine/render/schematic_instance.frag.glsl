@@ -11,6 +11,7 @@ flat in float v_kind;
 in float v_part;
 in float v_up;
 in vec4 v_haze;
+in float v_pixels;
 
 vec3 symbol_colour(float kind, float part) {
     if (kind == 0.0) return part > 0.5 ? vec3(0.24, 0.48, 0.30) : vec3(0.50, 0.38, 0.28);
@@ -26,5 +27,6 @@ void main() {
     col = mark ? u_changed.rgb : col;
     col *= banded(n);
     f_colour = vec4(fade(col, v_haze.a), 1.0);
-    f_aux = pack_aux(32.0 + v_kind * 2.0 + v_part, n);
+    // objects too small on screen to carry an outline are marked (id + 64): no ink
+    f_aux = pack_aux(32.0 + v_kind * 2.0 + v_part + (v_pixels < SMALL_PX ? 64.0 : 0.0), n);
 }

@@ -47,6 +47,6 @@ void main() {
     col = mark ? u_changed.rgb : col;
     f_colour = vec4(fade(col, v_haze.a), 1.0);
     // symbols too small to carry an outline are marked (id + 64): the outline pass skips them
-    float small = v_pixels < 10.0 ? 64.0 : 0.0;
+    float small = v_pixels < SMALL_PX ? 64.0 : 0.0;
     f_aux = pack_aux(32.0 + v_kind * 2.0 + part + small, -u_forward.xyz);
 }
