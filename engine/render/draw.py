@@ -255,7 +255,10 @@ def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, chunk
     vis = _visible(chunk_boxes, planes)
     idx = np.nonzero(vis)[0]
     dist = np.maximum(_distance(chunk_boxes[idx], cam.eye), 1.0)
-    cell_px = data.cellsize * focal / dist
+    # a cell's size on screen, foreshortened where the ground is seen at a grazing angle
+    centre = (chunk_boxes[idx, :3] + chunk_boxes[idx, 3:]) / 2
+    grazing = np.clip((cam.eye[2] - centre[:, 2]) / np.linalg.norm(centre - cam.eye, axis=1), 0.1, 1.0)
+    cell_px = data.cellsize * focal / dist * np.sqrt(grazing)
     # the first stride whose triangles reach the target size, the coarsest if none does
     too_small = np.array(LODS)[None, :] * cell_px[:, None] < TERRAIN_EDGE_PX
     lod = np.minimum(too_small.sum(axis=1), len(LODS) - 1)

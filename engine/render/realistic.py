@@ -14,10 +14,10 @@ from .camera import Camera
 from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, variant_defines, view_block
 
 #: Sprites smaller than this (px) are thinned (fewer, larger): same cover, fewer points.
-THIN_PX = 8.0
+THIN_PX = 10.0
 #: The sprite shape compiled for each instance group.
 #: The cover thinned sprites keep: the ground beneath is painted like a canopy.
-DENSITY = 0.6
+DENSITY = 0.5
 SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SHAPE_BUILDING",
                 "block": "SHAPE_BUILDING"}
 
