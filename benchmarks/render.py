@@ -49,15 +49,16 @@ def emit(name: str, times: list[float], **extra) -> float:
 
 def scene_build(landscape, scenario: str, runs: int) -> None:
     def job(ctx, state):
-        stage = state.setdefault("bench-stage", Stage(ctx))
+        stage = Stage(ctx)
         times, count = [], 0
-        for i in range(runs + 1):
+        for _ in range(runs + 1):
             t = time.perf_counter()
             staged = StagedScene(stage, build_scene(landscape, scenario))
             ctx.finish()
             times.append((time.perf_counter() - t) * 1000)
             count = len(staged.data.instances)
             staged.release()
+        stage.release()
         return times[1:], count
     times, count = context.run(job)
     emit(f"scene_build_{landscape.dem.shape[0]}", times, instances=count)
@@ -73,7 +74,7 @@ def pyvista_peer(landscape, scenario: str, params: ViewParams, runs: int) -> tup
     x = (np.arange(cols) + 0.5) * cs
     y = (rows - np.arange(rows) - 0.5) * cs
     gx, gy = np.meshgrid(x, y)
-    terrain = pv.StructuredGrid(gx, gy, data.heights.astype(float)).extract_surface()
+    terrain = pv.StructuredGrid(gx, gy, data.heights.astype(float))
     from engine.landuse import palette
     terrain.point_data["rgb"] = palette()[data.landuse].reshape(-1, 3)
 
@@ -116,14 +117,14 @@ def main() -> None:
     context.start()
     scene_build(landscape, args.scenario, max(5, args.runs // 2))
 
+    def view(params: ViewParams) -> list[float]:
+        return timed(lambda: render_view(landscape, args.scenario, params), args.runs)
+
     ours = {}
     for style in ("realistic", "schematic"):
         for w, h in ((1024, 768), (2048, 1536)):
-            params = ViewParams(style=style, width=w, height=h)
-            times = timed(lambda: render_view(landscape, args.scenario, params), args.runs)
-            ours[(style, w)] = emit(f"view_{style}_{w}x{h}", times)
-        close = ViewParams(style=style, pitch=12, distance=900)
-        emit(f"view_{style}_1024x768_closeup", timed(lambda: render_view(landscape, args.scenario, close), args.runs))
+            ours[(style, w)] = emit(f"view_{style}_{w}x{h}", view(ViewParams(style=style, width=w, height=h)))
+        emit(f"view_{style}_1024x768_closeup", view(ViewParams(style=style, pitch=12, distance=900)))
 
     if not args.no_peer:
         params = ViewParams(style="realistic")

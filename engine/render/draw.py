@@ -17,6 +17,7 @@ from importlib import resources
 
 import numpy as np
 
+from ..landuse import CHANGED_RGB
 from .camera import MIN_SUN_ELEVATION, Camera, sun_position, sun_vector
 from .scene import GROUPS, LODS, SceneData, TerrainMesh
 
@@ -30,7 +31,8 @@ THIN_FLOOR = 0.1
 #: whole 4 x 4 pixel blocks, so triangles much smaller than that waste most of their shading.
 TERRAIN_EDGE_PX = 8.0
 
-CHANGED_RGB = (20 / 255, 30 / 255, 140 / 255)
+#: Size of the View uniform block: two mat4 and twelve vec4.
+VIEW_BLOCK_BYTES = 4 * (2 * 16 + 12 * 4)
 
 
 # --- shaders --------------------------------------------------------------------------------
@@ -47,12 +49,16 @@ def shader_source(name: str, defines: tuple[str, ...] = ()) -> str:
     return text
 
 
+#: The texture unit of each sampler, the same in every program.
+TEXTURE_UNITS = {"u_heights": 0, "u_cells": 1, "u_normals": 2, "u_colour": 3, "u_aux": 4}
+
+
 def program(ctx, vertex: str, fragment: str, defines: tuple[str, ...] = ()):
     prog = ctx.program(vertex_shader=shader_source(vertex, defines),
                        fragment_shader=shader_source(fragment, defines))
     if "View" in prog:
         prog["View"].binding = 0
-    for name, unit in (("u_heights", 0), ("u_cells", 1), ("u_normals", 2), ("u_colour", 3), ("u_aux", 4), ("u_depth", 5)):
+    for name, unit in TEXTURE_UNITS.items():
         if name in prog:
             prog[name].value = unit
     return prog
@@ -94,12 +100,12 @@ def _cone(z0, z1, r, n=6):
 def _ellipsoid(cz, rz, n=6, rings=(-0.45, 0.45)):
     """Low-poly ellipsoid crown: poles plus rings at the given sines of latitude."""
     verts, nrms = [[0, 0, cz - rz]], [[0, 0, -1]]
-    for s in rings:
-        c = math.sqrt(1 - s * s)
-        ring = _ring(0, c, n, phase=(np.pi / n) * (rings.index(s) % 2))
+    for k, s in enumerate(rings):
+        ring = _ring(0, math.sqrt(1 - s * s), n, phase=(np.pi / n) * (k % 2))
         verts += list(ring * [1, 1, rz] + [0, 0, cz + s * rz])
         nrms += list(ring + [0, 0, s])
-    verts.append([0, 0, cz + rz]); nrms.append([0, 0, 1])
+    verts.append([0, 0, cz + rz])
+    nrms.append([0, 0, 1])
     idx = []
     top = len(verts) - 1
     for i in range(n):
@@ -118,10 +124,13 @@ def _ellipsoid(cz, rz, n=6, rings=(-0.45, 0.45)):
 
 
 def _merge(*parts):
-    v, n, p, idx, off = [], [], [], [], 0
-    for pv, pn, pp, pi in parts:
-        v.append(pv); n.append(pn); p.append(pp); idx += [i + off for i in pi]; off += len(pv)
-    return np.r_[tuple(v)], np.r_[tuple(n)], np.r_[tuple(p)], idx
+    """One mesh of several (vertices, normals, parts, indices)."""
+    idx, offset = [], 0
+    for verts, _, _, part_idx in parts:
+        idx += [i + offset for i in part_idx]
+        offset += len(verts)
+    return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+            np.concatenate([p[2] for p in parts]), idx)
 
 
 def _quad(corners, normal, part):
@@ -171,40 +180,44 @@ class Lighting:
     horizon: tuple
 
 
+def _mix(a: tuple, b: tuple, t: float) -> tuple:
+    return tuple(float(x + (y - x) * t) for x, y in zip(a, b, strict=True))
+
+
 def lighting(when: str, lat: float, lon: float) -> Lighting:
     """Sun and sky colours for the date, time and place: warmer and dimmer as the sun sinks."""
     azimuth, elevation = sun_position(when, lat, lon)
     low = float(np.clip((elevation - MIN_SUN_ELEVATION) / 20.0, 0.0, 1.0))   # 0 at dusk .. 1 high
     dusk = float(np.clip((MIN_SUN_ELEVATION - elevation) / 12.0, 0.0, 1.0))  # 0 day .. 1 night
-    mix = lambda a, b, t: tuple(float(x + (y - x) * t) for x, y in zip(a, b))
-    sun_rgb = mix((1.0, 0.72, 0.48), (1.0, 0.96, 0.89), low)
-    zenith = mix(mix((0.22, 0.33, 0.58), (0.27, 0.47, 0.78), low), (0.08, 0.11, 0.24), dusk)
-    horizon = mix(mix((0.90, 0.74, 0.60), (0.74, 0.82, 0.90), low), (0.42, 0.36, 0.42), dusk)
+    sun_rgb = _mix((1.0, 0.72, 0.48), (1.0, 0.96, 0.89), low)
+    zenith = _mix(_mix((0.22, 0.33, 0.58), (0.27, 0.47, 0.78), low), (0.08, 0.11, 0.24), dusk)
+    horizon = _mix(_mix((0.90, 0.74, 0.60), (0.74, 0.82, 0.90), low), (0.42, 0.36, 0.42), dusk)
     return Lighting(sun=sun_vector(azimuth, max(elevation, MIN_SUN_ELEVATION)),
                     strength=1.0 - 0.6 * dusk, sun_rgb=sun_rgb, zenith=zenith, horizon=horizon)
 
 
 def view_block(cam: Camera, light: Lighting, data: SceneData, *, highlight: bool,
                background: tuple | None, visibility: float = 18000.0, ambient: float = 0.42) -> bytes:
-    """The std140 ``View`` block of common.glsl."""
+    """The std140 ``View`` block of common.glsl: two mat4, then vec4s in its order."""
     vp = cam.view_projection
-    vec = lambda *xs: list(xs)
-    rows = [
+    values = [
         *vp.T.ravel(), *np.linalg.inv(vp).T.ravel(),
-        *vec(*cam.eye, cam.focal_px),
-        *vec(*light.sun, light.strength),
-        *vec(*light.sun_rgb, ambient),
-        *vec(*light.zenith, 0.0),
-        *vec(*light.horizon, visibility),
-        *vec(data.rows, data.cols, data.cellsize, data.tree_line),
-        *vec(cam.width, cam.height, 1 / cam.width, 1 / cam.height),
-        *vec(*cam.right, 1.0 if highlight else 0.0),
-        *vec(*cam.up, cam.near),
-        *vec(*cam.forward, 1.0 if background is not None else 0.0),
-        *vec(*(background or (0.0, 0.0, 0.0)), 1.0),
-        *vec(*CHANGED_RGB, 1.0),
+        *cam.eye, cam.focal_px,
+        *light.sun, light.strength,
+        *light.sun_rgb, ambient,
+        *light.zenith, 0.0,
+        *light.horizon, visibility,
+        data.rows, data.cols, data.cellsize, data.tree_line,
+        cam.width, cam.height, 1 / cam.width, 1 / cam.height,
+        *cam.right, 1.0 if highlight else 0.0,
+        *cam.up, cam.near,
+        *cam.forward, 1.0 if background is not None else 0.0,
+        *(background or (0.0, 0.0, 0.0)), 1.0,
+        *(v / 255 for v in CHANGED_RGB), 1.0,
     ]
-    return np.array(rows, np.float32).tobytes()
+    block = np.array(values, np.float32).tobytes()
+    assert len(block) == VIEW_BLOCK_BYTES
+    return block
 
 
 # --- culling and level of detail ------------------------------------------------------------
@@ -333,7 +346,7 @@ class Stage:
 
     def __init__(self, ctx):
         self.ctx = ctx
-        self.ubo = ctx.buffer(reserve=len(view_block_dummy()))
+        self.ubo = ctx.buffer(reserve=VIEW_BLOCK_BYTES)
         self.programs: dict[str, object] = {}
         self.scenes: OrderedDict = OrderedDict()
         self.frames: OrderedDict = OrderedDict()
@@ -400,13 +413,10 @@ class Stage:
         for frame in self.frames.values():
             for obj in frame.values():
                 obj.release()
+        unit_buffers = [b for pair in self.unit.values() for b in pair]
         for obj in [self.ubo, *self.programs.values(), *self.terrain_indices.values(),
-                    *self.commands.values(), *self.fullscreen.values(), *(b for pair in self.unit.values() for b in pair)]:
+                    *self.commands.values(), *self.fullscreen.values(), *unit_buffers]:
             obj.release()
-
-
-def view_block_dummy() -> bytes:
-    return bytes(4 * (32 + 4 * 12))
 
 
 class StagedScene:

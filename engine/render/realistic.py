@@ -2,8 +2,8 @@
 
 Order matters on a CPU rasteriser: near instance meshes first (they hide the most), then the
 far sprites (cheap, and under a forest canopy the costly terrain shading is then skipped), then
-the terrain chunks near to far, the apron of country around the landscape, and the sky last, only where nothing was drawn (it sits on the
-far plane), so its pixels are shaded once.
+the terrain chunks near to far, the apron of country around the landscape, and the sky last,
+only where nothing was drawn (it sits on the far plane), so its pixels are shaded once.
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """What the GPU needs to draw one scenario of a landscape, built once and reused by every view.
 
 Two halves: :func:`build_scene` is numpy only (any thread) and makes a :class:`SceneData`;
-:func:`upload` turns it into textures and buffers on the render thread (:class:`GpuScene`).
+:class:`GpuScene` turns it into textures and buffers on the render thread.
 
 * Terrain: the DEM as a float texture (the vertex shader reads heights by vertex id), a normal
   map (relief per pixel whatever the mesh detail) and one cell texture (land use, the sub-land-
@@ -11,9 +11,10 @@ Two halves: :func:`build_scene` is numpy only (any thread) and makes a :class:`S
   rank (for thinning far away), placed by a counter-based hash of (seed, cell, slot): a cell
   that did not change between scenarios gets the very same trees, so baseline and policy views
   differ only where the land use did.
-* Instances are sorted by mesh group, then by tile (16 x 16 cells), then by rank (in 64 steps), so that a view
-  can pick, per tile, meshes near the observer and sprites far away with one indirect draw per
-  group, and draw only the leading share of a far tile's sprites (those of lowest rank).
+* Instances are sorted by mesh group, then by tile (16 x 16 cells), then by rank (in 64 steps),
+  so that a view can pick, per tile, meshes near the observer and sprites far away with one
+  indirect draw per group, and draw only the leading share of a far tile's sprites (those of
+  lowest rank).
 """
 from __future__ import annotations
 
@@ -52,18 +53,13 @@ class SceneData:
     normals: np.ndarray      # uint8 (rows, cols, 4): normal x, y (see normal_map)
     cells: np.ndarray        # uint8 (rows, cols, 4): land use | changed << 7, sub-land-use shown,
                              # parcel bits (see parcels()), distance to the patch edge
-    instances: np.ndarray    # float32 (n, INSTANCE_FLOATS), sorted by (group, tile)
+    instances: np.ndarray    # float32 (n, INSTANCE_FLOATS), sorted by (group, tile, rank)
     ranges: np.ndarray       # int64 (groups, tiles, 2): first instance and count
     tile_max_height: np.ndarray  # float32 (groups, tiles): tallest instance (LOD choice)
     tile_boxes: np.ndarray   # float32 (tiles, 6): xmin, ymin, zmin, xmax, ymax, zmax
-    tiles_shape: tuple[int, int]
     landuse: np.ndarray      # uint8 (rows, cols), as given
     changed: np.ndarray      # bool (rows, cols)
     tree_line: float
-
-    @property
-    def extent(self) -> tuple[float, float]:
-        return self.cols * self.cellsize, self.rows * self.cellsize
 
 
 # --- hashing: counter-based, so a cell's trees depend on nothing but the cell ---------------
@@ -300,7 +296,8 @@ def apron_mesh(heights: np.ndarray, cellsize: float) -> tuple[np.ndarray, np.nda
     verts = []
     for d in APRON_RINGS:
         level = np.exp(-d / 3000.0)
-        verts.append(np.stack([x + out[:, 0] * d, y + out[:, 1] * d, z * level + z.mean() * (1 - level) - 0.3 * (d > 0)], -1))
+        height = z * level + z.mean() * (1 - level) - 0.3 * (d > 0)
+        verts.append(np.stack([x + out[:, 0] * d, y + out[:, 1] * d, height], -1))
     verts = np.concatenate(verts)
     n = len(ring)
     strips = []
@@ -552,7 +549,7 @@ def build_scene(landscape, scenario: str) -> SceneData:
                      normals=normal_map(heights, cs), cells=cells,
                      instances=data, ranges=ranges,
                      tile_max_height=tallest.reshape(len(GROUPS), tr * tc), tile_boxes=boxes.astype(np.float32),
-                     tiles_shape=(tr, tc), landuse=landuse, changed=changed,
+                     landuse=landuse, changed=changed,
                      tree_line=float(landscape.tree_line))
 
 

@@ -60,10 +60,11 @@ def classify(img: np.ndarray) -> np.ndarray:
             for fade in (0.0, 0.12):   # distance fades colours towards the paper
                 refs.append(np.array(rgb) * band * (1 - fade) + paper * fade)
                 codes.append(code)
-    for rgb in ((61, 122, 77), (112, 168, 82), (50, 100, 63), (92, 138, 67)):   # tree symbols
-        refs.append(np.array(rgb)); codes.append(CODES["forest"])
-    refs.append(paper); codes.append(0)
-    refs.append(np.array((41, 38, 36))); codes.append(0)                        # ink
+    tree_symbols = ((61, 122, 77), (112, 168, 82), (50, 100, 63), (92, 138, 67))
+    refs += [np.array(rgb) for rgb in tree_symbols]
+    codes += [CODES["forest"]] * len(tree_symbols)
+    refs += [paper, np.array((41, 38, 36))]   # paper and ink
+    codes += [0, 0]
     refs, codes = np.array(refs, float), np.array(codes)
     dist = ((img[..., None, :] - refs) ** 2).sum(-1)
     return codes[dist.argmin(-1)]
