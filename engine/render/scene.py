@@ -19,7 +19,7 @@ Two halves: :func:`build_scene` is numpy only (any thread) and makes a :class:`S
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import lru_cache, partial
 
 import numpy as np
 from numba import njit
@@ -35,6 +35,9 @@ SKIRT = 1 << 30    # vertex ids at or above this are skirt copies of id - SKIRT
 # instance kinds (the shaders switch on them) and the mesh group each is drawn with
 CONIFER, BROADLEAF, BUSH, ORCHARD, HOUSE, BLOCK, FLAT_HOUSE = range(7)
 GROUP_OF_KIND = np.array([0, 1, 1, 1, 2, 3, 3])
+#: Landscapes of more cells get proportionally fewer trees and houses (n = 10, 11: a quarter, a
+#: sixteenth), so that instances stay near a million: at 20 or 40 km, trees are under a pixel.
+FULL_DENSITY_CELLS = 513 * 513
 #: South of this latitude houses have flat roofs and stone walls (the Mediterranean).
 FLAT_ROOFS_SOUTH_OF = 42.0
 GROUPS = ("conifer", "broadleaf", "house", "block")
@@ -344,17 +347,18 @@ def _slot_kernel(r, c, occupancy, n, cols, rows, seed_hash, salt, jitter, cellsi
 
 
 class Slots:
-    """Jittered n x n sub-cell slots of some cells, each kept with its cell's occupancy.
+    """Jittered n x n sub-cell slots of some cells, each kept with its cell's occupancy (times
+    ``density``, below 1 only for very large landscapes).
 
     Each slot hashes (seed, cell, slot, salt) once; :meth:`u` hands out its independent
     uniforms, so a slot's tree depends on nothing but the slot.
     """
 
-    def __init__(self, mask: np.ndarray, n: int, seed: int, salt: int, occupancy, cellsize: float,
-                 jitter: float = 0.7):
+    def __init__(self, mask: np.ndarray, n: int, salt: int, occupancy, *, seed: int, cellsize: float,
+                 density: float, jitter: float = 0.7):
         rows, cols = mask.shape
         r, c = np.nonzero(mask)
-        occ = np.ascontiguousarray(np.broadcast_to(np.asarray(occupancy, np.float64), r.shape))
+        occ = np.ascontiguousarray(np.broadcast_to(np.asarray(occupancy, np.float64) * density, r.shape))
         seed_hash = _mix(np.uint64(seed & 0xFFFFFFFFFFFFFFFF) + _GOLDEN)
         self.r, self.c, self.x, self.y, self.draws = _slot_kernel(
             r.astype(np.int64), c.astype(np.int64), occ, n, cols, rows, seed_hash, salt, jitter, cellsize)
@@ -393,7 +397,7 @@ class _Instances:
         return (np.concatenate([p[0] for p in self.parts]), np.concatenate([p[1] for p in self.parts]))
 
 
-def _vegetation(out: _Instances, landuse, sub, edge, dem, seed, cellsize, tree_line):
+def _vegetation(out: _Instances, landuse, sub, edge, dem, tree_line, slots):
     """Trees and bushes: forests by their sub-land-use, shrubs, orchards, solitary trees."""
     # tree growth fades out towards the tree line
     vigour = np.clip((tree_line - dem) / 250.0, 0.35, 1.0).astype(np.float32)
@@ -403,28 +407,28 @@ def _vegetation(out: _Instances, landuse, sub, edge, dem, seed, cellsize, tree_l
     # conifer share of a forest cell: broadleaved 501, conifer 502, mixed 503 / generic 500
     conifer_share = np.select([forest_type == 1, forest_type == 2], [0.1, 0.92], 0.5)
     # conifers on a 3 x 3 grid of slots, the wider broadleaf crowns on 2 x 2
-    s = Slots(forest, 3, seed, 100, 0.72 * conifer_share[forest], cellsize)
+    s = slots(forest, 3, 100, 0.72 * conifer_share[forest])
     h = (15.0 + 13.0 * s.u()) * vigour[s.r, s.c]
     out.add(s, CONIFER, h, h * (0.15 + 0.07 * s.u()))
-    s = Slots(forest, 2, seed, 110, 0.85 * (1 - conifer_share[forest]), cellsize)
+    s = slots(forest, 2, 110, 0.85 * (1 - conifer_share[forest]))
     h = (12.0 + 10.0 * s.u()) * vigour[s.r, s.c]
     out.add(s, BROADLEAF, h, h * (0.30 + 0.12 * s.u()))
 
     # transitional woodland-shrub: young trees among bushes
-    s = Slots(landuse == LU["semi_natural_vegetation"], 3, seed, 200, 0.5, cellsize)
+    s = slots(landuse == LU["semi_natural_vegetation"], 3, 200, 0.5)
     young, con, t1, t2 = s.u() < 0.3, s.u() < 0.4, s.u(), s.u()
     h = np.where(young, 5.0 + 7.0 * t1, 1.2 + 2.3 * t1) * vigour[s.r, s.c]
     out.add(s, np.where(young, np.where(con, CONIFER, BROADLEAF), BUSH), h,
             np.where(young, h * (0.25 + 0.1 * t2), 0.9 + 1.4 * t2))
 
     # shrubs and herbaceous vegetation: scattered bushes
-    s = Slots(landuse == LU["shrubs_herbaceous"], 3, seed, 300, 0.35, cellsize)
+    s = slots(landuse == LU["shrubs_herbaceous"], 3, 300, 0.35)
     out.add(s, BUSH, (0.8 + 2.2 * s.u()) * vigour[s.r, s.c], 0.8 + 1.6 * s.u())
 
     # orchards, olive and citrus groves: trees in rows (vineyards and nurseries are drawn by
     # the terrain shader)
     pc_type = np.where(landuse == LU["permanent_crops"], sub % 100, -1)
-    s = Slots(np.isin(pc_type, (0, 1, 2, 3, 4, 6)), 3, seed, 400, 0.93, cellsize, jitter=0.08)
+    s = slots(np.isin(pc_type, (0, 1, 2, 3, 4, 6)), 3, 400, 0.93, jitter=0.08)
     olive = np.isin(pc_type[s.r, s.c], (1, 6))
     t1, t2 = s.u(), s.u()
     out.add(s, ORCHARD, np.where(olive, 3.0 + 2.0 * t1, 3.5 + 1.5 * t1), np.where(olive, 2.2, 1.7) + 0.6 * t2)
@@ -433,13 +437,13 @@ def _vegetation(out: _Instances, landuse, sub, edge, dem, seed, cellsize, tree_l
     pasture, arable = landuse == LU["pastures"], landuse == LU["arable_land"]
     occ = np.where(edge == 0, 0.16, 0.012) * np.where(arable, 0.3, 1.0)
     lone = (pasture | arable) & (vigour > 0.5)
-    s = Slots(lone, 2, seed, 500, occ[lone], cellsize)
+    s = slots(lone, 2, 500, occ[lone])
     con, t1, t2 = s.u() < 0.2, s.u(), s.u()
     h = (9.0 + 9.0 * t1) * vigour[s.r, s.c]
     out.add(s, np.where(con, CONIFER, BROADLEAF), h, np.where(con, h * 0.2, h * (0.32 + 0.1 * t2)))
 
 
-def _buildings(out: _Instances, landuse, seed, cellsize, flat_roofs: bool):
+def _buildings(out: _Instances, landuse, seed, flat_roofs: bool, slots):
     """Houses on artificial surfaces, denser and taller towards the core of larger towns;
     flat-roofed stone houses where ``flat_roofs`` (the Mediterranean)."""
     art = landuse == LU["artificial_surfaces"]
@@ -455,19 +459,19 @@ def _buildings(out: _Instances, landuse, seed, cellsize, flat_roofs: bool):
 
     houses = art & ~core
     occ = np.clip(0.35 + 0.17 * (depth - 1), 0.35, 0.85)
-    s = Slots(houses, 2, seed, 600, occ[houses], cellsize, jitter=0.25)
+    s = slots(houses, 2, 600, occ[houses], jitter=0.25)
     t1, t2, t3, t4 = s.u(), s.u(), s.u(), s.u()
     out.add(s, FLAT_HOUSE if flat_roofs else HOUSE, 4.5 + 3.5 * t1 + 1.5 * (depth[s.r, s.c] > 2),
             3.2 + 1.6 * t2, half_length=4.0 + 2.5 * t3, yaw=quarter_yaw[s.r, s.c] + (t4 - 0.5) * 0.12)
 
-    s = Slots(core, 1, seed, 700, 0.9, cellsize, jitter=0.1)
+    s = slots(core, 1, 700, 0.9, jitter=0.1)
     t1, t2, t3 = s.u(), s.u(), s.u()
     storeys = 3 + np.floor(t1 * (2 + np.minimum(depth[s.r, s.c], 8) * 0.6))
     out.add(s, FLAT_HOUSE if flat_roofs else BLOCK, storeys * 3.0, 5.0 + 2.0 * t2,
             half_length=6.5 + 2.0 * t3, yaw=quarter_yaw[s.r, s.c])
 
     # gardens: a tree now and then among the houses
-    s = Slots(houses, 2, seed, 800, 0.06, cellsize)
+    s = slots(houses, 2, 800, 0.06)
     h = 7.0 + 7.0 * s.u()
     out.add(s, BROADLEAF, h, h * 0.33)
 
@@ -525,8 +529,9 @@ def build_scene(landscape, scenario: str) -> SceneData:
     cells[..., 3] = edge
 
     found = _Instances()
-    _vegetation(found, landuse, sub, edge, heights, seed, cs, float(landscape.tree_line))
-    _buildings(found, landuse, seed, cs, flat_roofs=landscape.lat < FLAT_ROOFS_SOUTH_OF)
+    slots = partial(Slots, seed=seed, cellsize=cs, density=min(1.0, FULL_DENSITY_CELLS / (rows * cols)))
+    _vegetation(found, landuse, sub, edge, heights, float(landscape.tree_line), slots)
+    _buildings(found, landuse, seed, landscape.lat < FLAT_ROOFS_SOUTH_OF, slots)
     rc, table = found.table()
 
     tr, tc = (rows + TILE - 1) // TILE, (cols + TILE - 1) // TILE
