@@ -1,0 +1,585 @@
+"""What the GPU needs to draw one scenario of a landscape, built once and reused by every view.
+
+Two halves: :func:`build_scene` is numpy only (any thread) and makes a :class:`SceneData`;
+:class:`GpuScene` turns it into textures and buffers on the render thread.
+
+* Terrain: the DEM as a float texture (the vertex shader reads heights by vertex id), a normal
+  map (relief per pixel whatever the mesh detail) and one cell texture (land use, the sub-land-
+  use shown, parcel boundaries, changed flag, distance to the patch edge). Water patches are
+  levelled to their lowest cell, so lakes lie flat.
+* Instances: every tree, bush and building with its own size, colour variation and a random
+  rank (for thinning far away), placed by a counter-based hash of (seed, cell, slot): a cell
+  that did not change between scenarios gets the very same trees, so baseline and policy views
+  differ only where the land use did.
+* Instances are sorted by mesh group, then by tile (16 x 16 cells), then by rank (in 64 steps),
+  so that a view can pick, per tile, meshes near the observer and sprites far away with one
+  indirect draw per group, and draw only the leading share of a far tile's sprites (those of
+  lowest rank).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache, partial
+
+import numpy as np
+from numba import njit
+from scipy import ndimage
+
+from ..landuse import CODES
+
+TILE = 16          # cells per instance tile side
+CHUNK = 32         # quads per terrain chunk side
+LODS = (1, 2, 4, 8)   # terrain vertex strides
+SKIRT = 1 << 30    # vertex ids at or above this are skirt copies of id - SKIRT
+
+# instance kinds (the shaders switch on them) and the mesh group each is drawn with
+CONIFER, BROADLEAF, BUSH, ORCHARD, HOUSE, BLOCK, FLAT_HOUSE = range(7)
+GROUP_OF_KIND = np.array([0, 1, 1, 1, 2, 3, 3])
+#: Landscapes of more cells get proportionally fewer trees and houses (n = 10, 11: a quarter, a
+#: sixteenth), so that instances stay near a million: at 20 or 40 km, trees are under a pixel.
+FULL_DENSITY_CELLS = 513 * 513
+#: South of this latitude houses have flat roofs and stone walls (the Mediterranean).
+FLAT_ROOFS_SOUTH_OF = 42.0
+GROUPS = ("conifer", "broadleaf", "house", "block")
+INSTANCE_FLOATS = 12   # pos_h (x, y, z, height), shape (radius, half length, yaw, kind), look (tint, changed, rank, 0)
+
+LU = CODES
+
+
+@dataclass
+class SceneData:
+    """CPU side of a scene: everything numpy, nothing GL."""
+    rows: int
+    cols: int
+    cellsize: float
+    heights: np.ndarray      # float32 (rows, cols), water levelled
+    normals: np.ndarray      # uint8 (rows, cols, 4): normal x, y (see normal_map)
+    cells: np.ndarray        # uint8 (rows, cols, 4): land use | changed << 7, sub-land-use shown,
+                             # parcel bits (see parcels()), distance to the patch edge
+    instances: np.ndarray    # float32 (n, INSTANCE_FLOATS), sorted by (group, tile, rank)
+    ranges: np.ndarray       # int64 (groups, tiles, 2): first instance and count
+    tile_max_height: np.ndarray  # float32 (groups, tiles): tallest instance (LOD choice)
+    tile_boxes: np.ndarray   # float32 (tiles, 6): xmin, ymin, zmin, xmax, ymax, zmax
+    landuse: np.ndarray      # uint8 (rows, cols), as given
+    changed: np.ndarray      # bool (rows, cols)
+    tree_line: float
+
+
+# --- hashing: counter-based, so a cell's trees depend on nothing but the cell ---------------
+
+_M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+def _mix(x: np.ndarray) -> np.ndarray:
+    """splitmix64 finaliser."""
+    with np.errstate(over="ignore"):
+        x = x ^ (x >> np.uint64(30))
+        x = x * _M1
+        x = x ^ (x >> np.uint64(27))
+        x = x * _M2
+        return x ^ (x >> np.uint64(31))
+
+
+@njit(cache=True)
+def _mix1(x):
+    """splitmix64 finaliser on one uint64 (inside kernels); the same as _mix."""
+    x = x ^ (x >> np.uint64(30))
+    x = x * _M1
+    x = x ^ (x >> np.uint64(27))
+    x = x * _M2
+    return x ^ (x >> np.uint64(31))
+
+
+def uniform(seed: int, *keys: np.ndarray) -> np.ndarray:
+    """Deterministic uniform [0, 1) floats, one per element of the broadcast keys."""
+    with np.errstate(over="ignore"):
+        h = _mix(np.uint64(seed & 0xFFFFFFFFFFFFFFFF) + _GOLDEN)
+        for k in keys:
+            h = _mix(h ^ (np.asarray(k).astype(np.uint64) + _GOLDEN))
+    return (h >> np.uint64(40)).astype(np.float64) / float(1 << 24)
+
+
+@njit(cache=True)
+def _bilinear(grid, x, y, cellsize):
+    rows, cols = grid.shape
+    out = np.empty(len(x), np.float32)
+    for i in range(len(x)):
+        fc = min(max(x[i] / cellsize - 0.5, 0.0), cols - 1.0)
+        fr = min(max(rows - y[i] / cellsize - 0.5, 0.0), rows - 1.0)
+        c0, r0 = min(int(fc), max(cols - 2, 0)), min(int(fr), max(rows - 2, 0))
+        c1, r1 = min(c0 + 1, cols - 1), min(r0 + 1, rows - 1)
+        tc, tr = fc - c0, fr - r0
+        top = grid[r0, c0] * (1 - tc) + grid[r0, c1] * tc
+        bottom = grid[r1, c0] * (1 - tc) + grid[r1, c1] * tc
+        out[i] = top * (1 - tr) + bottom * tr
+    return out
+
+
+def bilinear(grid: np.ndarray, x: np.ndarray, y: np.ndarray, cellsize: float) -> np.ndarray:
+    """Grid value at landscape-local (x, y), interpolated between cell centres."""
+    return _bilinear(np.ascontiguousarray(grid, np.float32), np.ascontiguousarray(x, np.float64),
+                     np.ascontiguousarray(y, np.float64), float(cellsize))
+
+
+# --- terrain --------------------------------------------------------------------------------
+
+def level_water(dem: np.ndarray, landuse: np.ndarray, cellsize: float) -> np.ndarray:
+    """The DEM with each water patch at the height of its lowest cell and gentle banks.
+
+    Land next to a lake is lowered (never raised) to rise gently from the water, steeper
+    further out, so that a lake never ends in a wall of water-coloured slope.
+    """
+    water = landuse == LU["water_bodies"]
+    out = dem.astype(np.float32, copy=True)
+    if not water.any():
+        return out
+    labels, n = ndimage.label(water, structure=np.ones((3, 3)))
+    lowest = ndimage.minimum(dem, labels, index=np.arange(1, n + 1))
+    out[water] = np.asarray(lowest, np.float32)[labels[water] - 1]
+    dist, (ir, ic) = ndimage.distance_transform_edt(~water, return_indices=True)
+    bank = (dist > 0) & (dist <= 8)
+    level = out[ir[bank], ic[bank]]
+    d = dist[bank] * cellsize
+    out[bank] = np.minimum(out[bank], level + 1.0 + 0.08 * d + 0.004 * d * d)
+    return out
+
+
+def normal_map(heights: np.ndarray, cellsize: float) -> np.ndarray:
+    """uint8 (rows, cols, 4): the terrain normal's x and y (east, north) as 0..255."""
+    gy, gx = np.gradient(heights.astype(np.float64), cellsize)
+    n = np.stack([-gx, gy, np.ones_like(gx)], -1)      # row index grows southwards: dz/dy = -gy
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    out = np.zeros(heights.shape + (4,), np.uint8)
+    out[..., :2] = np.round((n[..., :2] * 0.5 + 0.5) * 255)
+    return out
+
+
+def _edge_distance(landuse: np.ndarray) -> np.ndarray:
+    """Cells to the nearest cell of another land use (0 on a patch's rim), capped at 255."""
+    edge = np.zeros(landuse.shape, bool)
+    edge[:-1] |= landuse[:-1] != landuse[1:]
+    edge[1:] |= landuse[1:] != landuse[:-1]
+    edge[:, :-1] |= landuse[:, :-1] != landuse[:, 1:]
+    edge[:, 1:] |= landuse[:, 1:] != landuse[:, :-1]
+    if not edge.any():
+        return np.full(landuse.shape, 255, np.uint8)
+    d = ndimage.distance_transform_cdt(~edge, metric="chessboard")
+    return np.minimum(d, 255).astype(np.uint8)
+
+
+#: Parcel layout per land use: (strip widths, lengths) in cells. Fields are strips in blocks
+#: of 24 x 24 cells, each block with its own direction; town blocks are street blocks.
+PARCELS = {LU["arable_land"]: ((3, 8), (6, 16)), LU["permanent_crops"]: ((2, 4), (3, 8)),
+           LU["pastures"]: ((4, 10), (5, 12)), LU["artificial_surfaces"]: ((2, 3), (2, 4))}
+PARCEL_BLOCK = 24
+#: Crops drawn for arable cells without a sub-land-use: soft wheat, barley, maize, rape,
+#: sugar beet, fallow.
+GENERIC_CROPS = np.array([1, 4, 6, 9, 15, 28])
+W_EDGE, E_EDGE, S_EDGE, N_EDGE, ROWS_ALONG_Y = 1, 2, 4, 8, 16
+
+
+def parcels(landuse: np.ndarray, sub_index: np.ndarray, seed: int):
+    """Fields, plots, paddocks and street blocks as groups of cells.
+
+    Returns the sub-land-use index each cell shows (a field takes the crop of its middle cell,
+    so a field is one crop however the crops were allocated), and per cell the bits of the
+    cell sides on a parcel boundary, the row direction and a shade (bits 5-7).
+    """
+    rows, cols = landuse.shape
+    r, c = np.indices((rows, cols))
+    br, bc = r // PARCEL_BLOCK, c // PARCEL_BLOCK
+    # draws per block (and per block and strip), looked up per cell
+    blocks = np.indices(((rows - 1) // PARCEL_BLOCK + 1, (cols - 1) // PARCEL_BLOCK + 1))
+    along_x = (uniform(seed, *blocks, 11) < 0.5)[br, bc]           # long side east-west
+    u_w, u_l = uniform(seed, *blocks, 12)[br, bc], uniform(seed, *blocks, 13)[br, bc]
+    u_shift = uniform(seed, blocks[0][..., None], blocks[1][..., None], np.arange(PARCEL_BLOCK), 14)
+    wmin = np.zeros((rows, cols), np.int64) + 1
+    wspan, lmin, lspan = wmin.copy(), wmin + 3, wmin * 9
+    for code, ((w0, w1), (l0, l1)) in PARCELS.items():
+        m = landuse == code
+        wmin[m], wspan[m], lmin[m], lspan[m] = w0, w1 - w0 + 1, l0, l1 - l0 + 1
+    width = wmin + (u_w * wspan).astype(np.int64)
+    length = lmin + (u_l * lspan).astype(np.int64)
+    across = np.where(along_x, r - br * PARCEL_BLOCK, c - bc * PARCEL_BLOCK)
+    along = np.where(along_x, c - bc * PARCEL_BLOCK, r - br * PARCEL_BLOCK)
+    strip = across // width
+    shift = (u_shift[br, bc, strip] * length).astype(np.int64)
+    segment = (along + shift) // length
+    field = ((br * 4099 + bc) * 64 + strip) * 64 + segment
+    field = np.where(np.isin(landuse, list(PARCELS)), field * 16 + landuse, -1 - landuse.astype(np.int64))
+    # the middle cell of each field
+    mid_across = np.minimum(strip * width + width // 2, PARCEL_BLOCK - 1)
+    mid_along = np.clip(segment * length - shift + length // 2, 0, PARCEL_BLOCK - 1)
+    mr = np.clip(br * PARCEL_BLOCK + np.where(along_x, mid_across, mid_along), 0, rows - 1)
+    mc = np.clip(bc * PARCEL_BLOCK + np.where(along_x, mid_along, mid_across), 0, cols - 1)
+    same = field[mr, mc] == field
+    shown = np.where(same, sub_index[mr, mc], sub_index).astype(np.uint8)
+    arable = landuse == LU["arable_land"]
+    generic = arable & (shown == 0)
+    shown[generic] = GENERIC_CROPS[(uniform(seed, field[generic], 15) * len(GENERIC_CROPS)).astype(np.int64)]
+
+    bits = np.zeros((rows, cols), np.uint8)
+    bits[:, 1:] |= np.where(field[:, 1:] != field[:, :-1], W_EDGE, 0).astype(np.uint8)
+    bits[:, :-1] |= np.where(field[:, :-1] != field[:, 1:], E_EDGE, 0).astype(np.uint8)
+    bits[:-1] |= np.where(field[:-1] != field[1:], S_EDGE, 0).astype(np.uint8)
+    bits[1:] |= np.where(field[1:] != field[:-1], N_EDGE, 0).astype(np.uint8)
+    bits[~along_x] |= ROWS_ALONG_Y
+    bits |= ((uniform(seed, field, 16) * 8).astype(np.uint8) << 5)
+    return shown, bits
+
+
+@dataclass(frozen=True)
+class TerrainMesh:
+    """Index lists of the terrain chunks at each LOD (triangle strips, restart index -1),
+    each chunk with its skirt; the vertex shader makes positions from vertex ids."""
+    indices: np.ndarray      # int32
+    commands: np.ndarray     # int64 (chunks, lods, 2): first index, index count
+    boxes: np.ndarray        # float32 (chunks, 4): xmin, ymin, xmax, ymax
+    chunk_cells: np.ndarray  # int64 (chunks, 4): r0, r1, c0, c1 (vertex rows / cols, inclusive)
+
+
+def _steps(a: int, b: int, stride: int) -> np.ndarray:
+    s = list(range(a, b, stride))
+    return np.array(s + [b], np.int64)
+
+
+@lru_cache(maxsize=8)
+def terrain_mesh(rows: int, cols: int, cellsize: float) -> TerrainMesh:
+    pieces: list[np.ndarray] = []
+    commands, boxes, cells = [], [], []
+    offset = 0
+    restart = np.array([-1], np.int64)
+    for r0 in range(0, max(rows - 1, 1), CHUNK):
+        r1 = min(r0 + CHUNK, rows - 1)
+        for c0 in range(0, max(cols - 1, 1), CHUNK):
+            c1 = min(c0 + CHUNK, cols - 1)
+            per_lod = []
+            for stride in LODS:
+                rs, cs = _steps(r0, r1, stride), _steps(c0, c1, stride)
+                grid = rs[:, None] * cols + cs[None, :]
+                strips = []
+                for i in range(len(rs) - 1):
+                    s = np.empty(2 * len(cs), np.int64)
+                    s[0::2], s[1::2] = grid[i + 1], grid[i]
+                    strips += [s, restart]
+                for edge in (grid[0], grid[-1], grid[:, 0], grid[:, -1]):
+                    s = np.empty(2 * len(edge), np.int64)
+                    s[0::2], s[1::2] = edge, edge + SKIRT
+                    strips += [s, restart]
+                idx = np.concatenate(strips)
+                pieces.append(idx)
+                per_lod.append((offset, len(idx)))
+                offset += len(idx)
+            commands.append(per_lod)
+            boxes.append((c0 * cellsize, (rows - 1 - r1) * cellsize, (c1 + 1) * cellsize, (rows - r0) * cellsize))
+            cells.append((r0, r1, c0, c1))
+    return TerrainMesh(np.concatenate(pieces).astype(np.int32), np.array(commands, np.int64),
+                       np.array(boxes, np.float32), np.array(cells, np.int64))
+
+
+#: Distances (m) of the apron's rings beyond the landscape's edge.
+APRON_RINGS = (0.0, 400.0, 1600.0, 6000.0, 25000.0, 90000.0)
+
+
+def apron_mesh(heights: np.ndarray, cellsize: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ground around the landscape, out to the horizon, so that a low view does not end in a
+    cut edge over empty sky: the edge's heights carried outward, levelling off to their mean.
+    Returns vertices (n, 3) float32 and triangle-strip indices (restart -1) int32."""
+    rows, cols = heights.shape
+    # the border vertices in order around the landscape (vertices sit at cell centres)
+    ring = ([(0, c) for c in range(cols)] + [(r, cols - 1) for r in range(1, rows)]
+            + [(rows - 1, c) for c in range(cols - 2, -1, -1)] + [(r, 0) for r in range(rows - 2, 0, -1)])
+    rr, cc = np.array(ring).T
+    x, y = (cc + 0.5) * cellsize, (rows - rr - 0.5) * cellsize
+    z = heights[rr, cc].astype(np.float64)
+    centre = np.array([cols * cellsize / 2, rows * cellsize / 2])
+    out = np.stack([x - centre[0], y - centre[1]], -1)
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    verts = []
+    for d in APRON_RINGS:
+        level = np.exp(-d / 3000.0)
+        height = z * level + z.mean() * (1 - level) - 0.3 * (d > 0)
+        verts.append(np.stack([x + out[:, 0] * d, y + out[:, 1] * d, height], -1))
+    verts = np.concatenate(verts)
+    n = len(ring)
+    strips = []
+    for k in range(len(APRON_RINGS) - 1):
+        idx = np.r_[np.arange(n), 0]
+        s = np.empty(2 * len(idx), np.int64)
+        s[0::2], s[1::2] = k * n + idx, (k + 1) * n + idx
+        strips += [s, np.array([-1])]
+    return verts.astype(np.float32), np.concatenate(strips).astype(np.int32)
+
+
+# --- instances ------------------------------------------------------------------------------
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+SLOT_DRAWS = 8   # uniforms drawn per slot beyond occupancy and jitter
+
+
+@njit(cache=True)
+def _slot_kernel(r, c, occupancy, n, cols, rows, seed_hash, salt, jitter, cellsize):
+    """The kept slots of the given cells: cell, position and SLOT_DRAWS uniforms each."""
+    m = len(r) * n * n
+    rr, cc = np.empty(m, np.int64), np.empty(m, np.int64)
+    xs, ys = np.empty(m, np.float32), np.empty(m, np.float32)
+    draws = np.empty((m, SLOT_DRAWS), np.float32)
+    scale = 1.0 / (1 << 24)
+    kept = 0
+    for i in range(len(r)):
+        for k in range(n * n):
+            key = (np.uint64(r[i] * cols + c[i]) * np.uint64(16) + np.uint64(k)) * np.uint64(4096)
+            h = _mix1(_mix1(key + np.uint64(salt)) ^ seed_hash)
+            if float(_mix1(h + _GOLDEN) >> np.uint64(40)) * scale >= occupancy[i]:
+                continue
+            ju = float(_mix1(h + np.uint64(2) * _GOLDEN) >> np.uint64(40)) * scale
+            jv = float(_mix1(h + np.uint64(3) * _GOLDEN) >> np.uint64(40)) * scale
+            for d in range(SLOT_DRAWS):
+                draws[kept, d] = float(_mix1(h + np.uint64(4 + d) * _GOLDEN) >> np.uint64(40)) * scale
+            rr[kept], cc[kept] = r[i], c[i]
+            xs[kept] = (c[i] + ((k % n) + 0.5 + (ju - 0.5) * jitter) / n) * cellsize
+            ys[kept] = (rows - 1 - r[i] + ((k // n) + 0.5 + (jv - 0.5) * jitter) / n) * cellsize
+            kept += 1
+    return rr[:kept], cc[:kept], xs[:kept], ys[:kept], draws[:kept]
+
+
+class Slots:
+    """Jittered n x n sub-cell slots of some cells, each kept with its cell's occupancy (times
+    ``density``, below 1 only for very large landscapes).
+
+    Each slot hashes (seed, cell, slot, salt) once; :meth:`u` hands out its independent
+    uniforms, so a slot's tree depends on nothing but the slot.
+    """
+
+    def __init__(self, mask: np.ndarray, n: int, salt: int, occupancy, *, seed: int, cellsize: float,
+                 density: float, jitter: float = 0.7):
+        rows, cols = mask.shape
+        r, c = np.nonzero(mask)
+        occ = np.ascontiguousarray(np.broadcast_to(np.asarray(occupancy, np.float64) * density, r.shape))
+        seed_hash = _mix(np.uint64(seed & 0xFFFFFFFFFFFFFFFF) + _GOLDEN)
+        self.r, self.c, self.x, self.y, self.draws = _slot_kernel(
+            r.astype(np.int64), c.astype(np.int64), occ, n, cols, rows, seed_hash, salt, jitter, cellsize)
+        self.i = 0
+
+    def __len__(self) -> int:
+        return len(self.r)
+
+    def u(self) -> np.ndarray:
+        """The slot's next independent uniform in [0, 1)."""
+        self.i += 1
+        return self.draws[:, self.i - 1]
+
+
+class _Instances:
+    """Collects instances as rows of the final table (before the sort)."""
+
+    def __init__(self):
+        self.parts: list[tuple[np.ndarray, np.ndarray]] = []   # (cell index, rows)
+
+    def add(self, slots: Slots, kind, height, radius, half_length=None, yaw=None):
+        n = len(slots)
+        if n == 0:
+            return
+        rows = np.zeros((n, INSTANCE_FLOATS), np.float32)
+        rows[:, 0], rows[:, 1], rows[:, 3], rows[:, 4] = slots.x, slots.y, height, radius
+        rows[:, 5] = radius if half_length is None else half_length
+        rows[:, 6] = 0.0 if yaw is None else yaw
+        rows[:, 7] = kind
+        rows[:, 8], rows[:, 10] = slots.u(), slots.u()     # tint, rank
+        self.parts.append((np.stack([slots.r, slots.c], -1), rows))
+
+    def table(self) -> tuple[np.ndarray, np.ndarray]:
+        if not self.parts:
+            return np.zeros((0, 2), np.int64), np.zeros((0, INSTANCE_FLOATS), np.float32)
+        return (np.concatenate([p[0] for p in self.parts]), np.concatenate([p[1] for p in self.parts]))
+
+
+def _vegetation(out: _Instances, landuse, sub, edge, dem, tree_line, slots):
+    """Trees and bushes: forests by their sub-land-use, shrubs, orchards, solitary trees."""
+    # tree growth fades out towards the tree line
+    vigour = np.clip((tree_line - dem) / 250.0, 0.35, 1.0).astype(np.float32)
+
+    forest = landuse == LU["forest"]
+    forest_type = np.where(forest, sub % 100, 0)
+    # conifer share of a forest cell: broadleaved 501, conifer 502, mixed 503 / generic 500
+    conifer_share = np.select([forest_type == 1, forest_type == 2], [0.1, 0.92], 0.5)
+    # conifers on a 3 x 3 grid of slots, the wider broadleaf crowns on 2 x 2
+    s = slots(forest, 3, 100, 0.72 * conifer_share[forest])
+    h = (15.0 + 13.0 * s.u()) * vigour[s.r, s.c]
+    out.add(s, CONIFER, h, h * (0.15 + 0.07 * s.u()))
+    s = slots(forest, 2, 110, 0.85 * (1 - conifer_share[forest]))
+    h = (12.0 + 10.0 * s.u()) * vigour[s.r, s.c]
+    out.add(s, BROADLEAF, h, h * (0.30 + 0.12 * s.u()))
+
+    # transitional woodland-shrub: young trees among bushes
+    s = slots(landuse == LU["semi_natural_vegetation"], 3, 200, 0.5)
+    young, con, t1, t2 = s.u() < 0.3, s.u() < 0.4, s.u(), s.u()
+    h = np.where(young, 5.0 + 7.0 * t1, 1.2 + 2.3 * t1) * vigour[s.r, s.c]
+    out.add(s, np.where(young, np.where(con, CONIFER, BROADLEAF), BUSH), h,
+            np.where(young, h * (0.25 + 0.1 * t2), 0.9 + 1.4 * t2))
+
+    # shrubs and herbaceous vegetation: scattered bushes
+    s = slots(landuse == LU["shrubs_herbaceous"], 3, 300, 0.35)
+    out.add(s, BUSH, (0.8 + 2.2 * s.u()) * vigour[s.r, s.c], 0.8 + 1.6 * s.u())
+
+    # orchards, olive and citrus groves: trees in rows (vineyards and nurseries are drawn by
+    # the terrain shader)
+    pc_type = np.where(landuse == LU["permanent_crops"], sub % 100, -1)
+    s = slots(np.isin(pc_type, (0, 1, 2, 3, 4, 6)), 3, 400, 0.93, jitter=0.08)
+    olive = np.isin(pc_type[s.r, s.c], (1, 6))
+    t1, t2 = s.u(), s.u()
+    out.add(s, ORCHARD, np.where(olive, 3.0 + 2.0 * t1, 3.5 + 1.5 * t1), np.where(olive, 2.2, 1.7) + 0.6 * t2)
+
+    # solitary trees: hedgerows on pasture rims, a few in pastures and at field edges
+    pasture, arable = landuse == LU["pastures"], landuse == LU["arable_land"]
+    occ = np.where(edge == 0, 0.16, 0.012) * np.where(arable, 0.3, 1.0)
+    lone = (pasture | arable) & (vigour > 0.5)
+    s = slots(lone, 2, 500, occ[lone])
+    con, t1, t2 = s.u() < 0.2, s.u(), s.u()
+    h = (9.0 + 9.0 * t1) * vigour[s.r, s.c]
+    out.add(s, np.where(con, CONIFER, BROADLEAF), h, np.where(con, h * 0.2, h * (0.32 + 0.1 * t2)))
+
+
+def _buildings(out: _Instances, landuse, seed, flat_roofs: bool, slots):
+    """Houses on artificial surfaces, denser and taller towards the core of larger towns;
+    flat-roofed stone houses where ``flat_roofs`` (the Mediterranean)."""
+    art = landuse == LU["artificial_surfaces"]
+    if not art.any():
+        return
+    depth = ndimage.distance_transform_cdt(art, metric="chessboard")   # 1 on the rim
+    labels, _ = ndimage.label(art)
+    size = np.bincount(labels.ravel())[labels]                          # patch cells
+    core = art & (depth >= 6) & (size >= 300)
+    # a street grid per town quarter: buildings face the streets (0 or 90 degrees)
+    qr, qc = np.indices(art.shape) // 6
+    quarter_yaw = np.where(uniform(seed, qr, qc, 7) < 0.5, 0.0, np.pi / 2).astype(np.float32)
+
+    houses = art & ~core
+    occ = np.clip(0.35 + 0.17 * (depth - 1), 0.35, 0.85)
+    s = slots(houses, 2, 600, occ[houses], jitter=0.25)
+    t1, t2, t3, t4 = s.u(), s.u(), s.u(), s.u()
+    out.add(s, FLAT_HOUSE if flat_roofs else HOUSE, 4.5 + 3.5 * t1 + 1.5 * (depth[s.r, s.c] > 2),
+            3.2 + 1.6 * t2, half_length=4.0 + 2.5 * t3, yaw=quarter_yaw[s.r, s.c] + (t4 - 0.5) * 0.12)
+
+    s = slots(core, 1, 700, 0.9, jitter=0.1)
+    t1, t2, t3 = s.u(), s.u(), s.u()
+    storeys = 3 + np.floor(t1 * (2 + np.minimum(depth[s.r, s.c], 8) * 0.6))
+    out.add(s, FLAT_HOUSE if flat_roofs else BLOCK, storeys * 3.0, 5.0 + 2.0 * t2,
+            half_length=6.5 + 2.0 * t3, yaw=quarter_yaw[s.r, s.c])
+
+    # gardens: a tree now and then among the houses
+    s = slots(houses, 2, 800, 0.06)
+    h = 7.0 + 7.0 * s.u()
+    out.add(s, BROADLEAF, h, h * 0.33)
+
+
+RANK_BUCKETS = 64
+
+
+@njit(cache=True)
+def _sort_instances(table, rc, key, n_keys, heights, changed, cellsize):
+    """Instances by (key, rank): a counting sort over key and rank bucket, which keeps the
+    generation order within a bucket (deterministic). Also fills in each instance's ground
+    height and changed flag, and returns per key the count and the tallest (height + radius)."""
+    n = len(table)
+    bucket = np.empty(n, np.int64)
+    slots = np.zeros(n_keys * RANK_BUCKETS + 1, np.int64)
+    for i in range(n):
+        b = key[i] * RANK_BUCKETS + min(int(table[i, 10] * RANK_BUCKETS), RANK_BUCKETS - 1)
+        bucket[i] = b
+        slots[b + 1] += 1
+    for b in range(1, len(slots)):
+        slots[b] += slots[b - 1]
+    out = np.empty_like(table)
+    counts = np.zeros(n_keys, np.int64)
+    tallest = np.zeros(n_keys, np.float32)
+    z = _bilinear(heights, table[:, 0].astype(np.float64), table[:, 1].astype(np.float64), cellsize)
+    for i in range(n):
+        j = slots[bucket[i]]
+        slots[bucket[i]] += 1
+        out[j] = table[i]
+        out[j, 2] = z[i]
+        out[j, 9] = 1.0 if changed[rc[i, 0], rc[i, 1]] else 0.0
+        k = key[i]
+        counts[k] += 1
+        tallest[k] = max(tallest[k], table[i, 3] + table[i, 4])
+    return out, counts, tallest
+
+
+def build_scene(landscape, scenario: str) -> SceneData:
+    """Everything a view of this scenario needs, as numpy arrays (no GL)."""
+    sc = landscape.scenarios[scenario]
+    landuse = np.ascontiguousarray(sc.landuse, np.uint8)
+    sub = np.ascontiguousarray(sc.sub, np.uint16)
+    rows, cols = landuse.shape
+    cs = float(landscape.cellsize)
+    seed = int(landscape.spec.seed)
+    heights = level_water(np.asarray(landscape.dem, np.float32), landuse, cs)
+    changed = np.zeros((rows, cols), bool) if sc.changes is None else np.asarray(sc.changes) != 0
+    edge = _edge_distance(landuse)
+
+    cells = np.empty((rows, cols, 4), np.uint8)
+    shown, bits = parcels(landuse, np.where(sub // 100 == landuse, sub % 100, 0), seed)
+    cells[..., 0] = landuse | (changed.astype(np.uint8) << 7)
+    cells[..., 1] = shown
+    cells[..., 2] = bits
+    cells[..., 3] = edge
+
+    found = _Instances()
+    slots = partial(Slots, seed=seed, cellsize=cs, density=min(1.0, FULL_DENSITY_CELLS / (rows * cols)))
+    _vegetation(found, landuse, sub, edge, heights, float(landscape.tree_line), slots)
+    _buildings(found, landuse, seed, landscape.lat < FLAT_ROOFS_SOUTH_OF, slots)
+    rc, table = found.table()
+
+    tr, tc = (rows + TILE - 1) // TILE, (cols + TILE - 1) // TILE
+    tile = (rc[:, 0] // TILE) * tc + rc[:, 1] // TILE
+    key = GROUP_OF_KIND[table[:, 7].astype(np.int64)] * (tr * tc) + tile
+    data, counts, tallest = _sort_instances(table, rc, key, len(GROUPS) * tr * tc, heights, changed, cs)
+    counts = counts.reshape(len(GROUPS), tr * tc)
+    starts = np.concatenate([[0], np.cumsum(counts.ravel())[:-1]]).reshape(counts.shape)
+    ranges = np.stack([starts, counts], axis=-1)
+
+    # tile boxes: terrain range plus the tallest instance
+    pad_r, pad_c = tr * TILE - rows, tc * TILE - cols
+    hp = np.pad(heights, ((0, pad_r), (0, pad_c)), mode="edge").reshape(tr, TILE, tc, TILE)
+    zmin, zmax = hp.min(axis=(1, 3)).ravel(), hp.max(axis=(1, 3)).ravel() + 40.0
+    ti, tj = np.divmod(np.arange(tr * tc), tc)
+    boxes = np.stack([tj * TILE * cs, (rows - np.minimum((ti + 1) * TILE, rows)) * cs, zmin,
+                      np.minimum((tj + 1) * TILE, cols) * cs, (rows - ti * TILE) * cs, zmax], -1)
+
+    return SceneData(rows=rows, cols=cols, cellsize=cs, heights=heights,
+                     normals=normal_map(heights, cs), cells=cells,
+                     instances=data, ranges=ranges,
+                     tile_max_height=tallest.reshape(len(GROUPS), tr * tc), tile_boxes=boxes.astype(np.float32),
+                     landuse=landuse, changed=changed,
+                     tree_line=float(landscape.tree_line))
+
+
+# --- the GPU half ---------------------------------------------------------------------------
+
+class GpuScene:
+    """Textures and buffers of one SceneData; lives on (and is used by) the render thread."""
+
+    def __init__(self, ctx, data: SceneData):
+        import moderngl
+        self.data = data
+        self.heights = ctx.texture((data.cols, data.rows), 1, data.heights.tobytes(), dtype="f4")
+        self.heights.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.heights.repeat_x = self.heights.repeat_y = False
+        self.normals = ctx.texture((data.cols, data.rows), 4, data.normals.tobytes())
+        self.normals.repeat_x = self.normals.repeat_y = False
+        self.cells = ctx.texture((data.cols, data.rows), 4, data.cells.tobytes(), dtype="u1")
+        self.cells.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.cells.repeat_x = self.cells.repeat_y = False
+        payload = data.instances.tobytes() if len(data.instances) else np.zeros(INSTANCE_FLOATS, "f4").tobytes()
+        self.instances = ctx.buffer(payload)
+        verts, strips = apron_mesh(data.heights, data.cellsize)
+        self.apron_vertices, self.apron_indices = ctx.buffer(verts.tobytes()), ctx.buffer(strips.tobytes())
+        self.nbytes = self.heights.size[0] * self.heights.size[1] * 8 + len(payload)
+
+    def release(self):
+        for obj in (self.heights, self.normals, self.cells, self.instances, self.apron_vertices, self.apron_indices):
+            obj.release()
