@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Optional
@@ -82,6 +83,29 @@ def generate(
     for w in ls.report["warnings"] + ls.report["relaxations"]:
         typer.echo(f"note: {w}", err=True)
     typer.echo(f"wrote {ls.spec.region} ({ls.key}) to {out}")
+
+
+@app.command()
+def serve(
+    host: Optional[str] = typer.Option(None, "--host", help="address to bind (default SIAT_HOST or 127.0.0.1)"),
+    port: Optional[int] = typer.Option(None, "--port", help="port (default SIAT_PORT or 8000)"),
+    workers: int = typer.Option(int(os.environ.get("SIAT_WORKERS", "1")), "--workers",
+                                help="worker processes (default SIAT_WORKERS or 1)"),
+):
+    """Run the web service: REST (/api/v1), OGC WPVS (/wpvs), SOAP (/soap?wsdl), /metrics."""
+    import uvicorn
+    from app.settings import Settings
+    if host is not None:
+        os.environ["SIAT_HOST"] = host
+    if port is not None:
+        os.environ["SIAT_PORT"] = str(port)
+    settings = Settings()
+    from app.logs import configure
+    configure(settings.log_json, settings.log_level)
+    url = f"http://{settings.host}:{settings.port}"
+    typer.echo(f"siat: serving on {url}  (API {url}/docs, WSDL {url}/soap?wsdl)", err=True)
+    uvicorn.run("app.main:create_app", factory=True, host=settings.host, port=settings.port,
+                workers=workers, log_config=None, access_log=False, timeout_graceful_shutdown=30)
 
 
 def _seed_list(text: str) -> list[int]:

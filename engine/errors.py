@@ -34,3 +34,11 @@ class NotFoundError(EngineError):
 
 class RenderUnavailable(EngineError):
     """The OpenGL context cannot start on this machine (missing EGL / Mesa)."""
+
+
+class Busy(EngineError):
+    """A render or generation did not finish in time; it goes on, so a retry is likely a hit."""
+
+    def __init__(self, message: str, retry_after_s: int = 5):
+        super().__init__(message)
+        self.retry_after_s = retry_after_s

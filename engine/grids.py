@@ -175,3 +175,21 @@ def read_grid(path: str | os.PathLike) -> tuple[np.ndarray, Header]:
     except (UnicodeDecodeError, OSError) as e:
         raise GridError((str(path), f"cannot read as ASCII text: {e}")) from None
     return parse_ascii(text, path.name)
+
+
+def to_geotiff(values: np.ndarray, header: Header, decimals: int | None = None) -> bytes:
+    """The grid as a GeoTIFF (EPSG:3035, deflate): for GIS tools that prefer it to text."""
+    import rasterio
+    from rasterio.io import MemoryFile
+    from rasterio.transform import from_origin
+
+    rows, cols = values.shape
+    dtype = "float32" if decimals is not None else ("uint8" if values.max(initial=0) < 256 else "int32")
+    transform = from_origin(header.xllcorner, header.yllcorner + rows * header.cellsize,
+                            header.cellsize, header.cellsize)
+    with MemoryFile() as mem:
+        with mem.open(driver="GTiff", height=rows, width=cols, count=1, dtype=dtype,
+                      crs=rasterio.crs.CRS.from_wkt(PRJ_WKT), transform=transform,
+                      nodata=None if dtype == "uint8" else header.nodata, compress="deflate") as ds:
+            ds.write(values.astype(dtype), 1)
+        return mem.read()

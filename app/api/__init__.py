@@ -1,0 +1,1 @@
+"""REST routes: thin handlers that parse, call engine.store, and answer."""

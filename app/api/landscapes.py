@@ -1,0 +1,127 @@
+"""/api/v1: regions, styles, land uses, landscapes, their grids and their views."""
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Body, Query, Request, Response
+from fastapi.responses import JSONResponse
+from starlette.concurrency import run_in_threadpool
+
+from engine.errors import InputError, NotFoundError
+from engine.landuse import LAND_USES, SUB_LAND_USES
+from engine.store import GRID_FORMATS, VIEW_FORMATS, regions
+
+from .common import cached, not_modified, store
+
+router = APIRouter(prefix="/api/v1", tags=["landscapes"])
+
+STYLES = [
+    {"id": "realistic", "title": "Realistic", "role": "L-VIS: lit terrain, individual trees, buildings, haze"},
+    {"id": "schematic", "title": "Schematic", "role": "Lenné3D: an illustration, flat colours and outlines"},
+]
+VIEW_SUFFIXES = {"jpg": "jpeg", "jpeg": "jpeg", "png": "png"}
+
+
+@router.get("/regions", summary="The preset NUTS x regions of the report's Table 1")
+def list_regions() -> list[dict]:
+    return regions()
+
+
+@router.get("/styles", summary="Render styles")
+def list_styles() -> list[dict]:
+    return STYLES
+
+
+@router.get("/land-uses", summary="The land-use code table (grids) and the sub-land-uses")
+def land_uses() -> dict:
+    return {"land_uses": [{"key": lu.key, "code": lu.code, "label": lu.label, "clc": lu.clc, "rgb": list(lu.rgb)}
+                          for lu in LAND_USES],
+            "sub_land_uses": [{"key": s.key, "code": s.code, "parent": s.parent, "label": s.label}
+                              for s in SUB_LAND_USES],
+            "changes": "0 unchanged, else from_code * 10 + to_code"}
+
+
+@router.post("/landscapes", status_code=201, summary="Register a landscape spec; its id",
+             responses={201: {"content": {"application/json": {"example": {"id": "0123456789abcdef01234567"}}}}})
+async def create_landscape(request: Request, spec: Annotated[dict[str, Any], Body(
+        description="a landscape spec, as for `siat generate --spec`")]) -> JSONResponse:
+    ident = await run_in_threadpool(store(request).create, spec)
+    return JSONResponse({"id": ident, "href": f"/api/v1/landscapes/{ident}"}, status_code=201,
+                        headers={"Location": f"/api/v1/landscapes/{ident}"})
+
+
+@router.get("/landscapes/{ident}", summary="The report of a landscape (generated on first use)")
+def get_landscape(request: Request, ident: str) -> Response:
+    return Response(content=store(request).report(ident), media_type="application/json")
+
+
+@router.get("/landscapes/{ident}/grids/{name}", summary="A grid layer: .asc (ESRI ASCII), .prj, .tif (GeoTIFF)",
+            response_class=Response)
+def get_grid(request: Request, ident: str, name: str) -> Response:
+    layer, fmt = _split(name, GRID_FORMATS, "grid")
+    key = store(request).grid_key(ident, layer, fmt)
+    early = not_modified(request, key)
+    if early:
+        return early
+    data, key, hit = store(request).grid(ident, layer, fmt)
+    return cached(data, key, hit, GRID_FORMATS[fmt], filename=f"{ident}-{name}")
+
+
+@router.get("/landscapes/{ident}/views/{name}", summary="A perspective view (.jpg or .png)",
+            response_class=Response)
+def get_view(request: Request, ident: str, name: str,
+             style: Literal["realistic", "schematic"] = "realistic",
+             yaw: float | None = Query(None, description="degrees clockwise from north"),
+             pitch: float | None = Query(None, description="degrees; positive looks down from above the POI"),
+             distance: float | None = Query(None, description="m from observer to POI"),
+             aov: float | None = Query(None, description="full vertical angle of view, degrees"),
+             roll: float | None = None,
+             width: int | None = None, height: int | None = None,
+             datetime: str | None = Query(None, description="ISO 8601; sets the sun"),
+             quality: int | None = Query(None, description="JPEG quality 1..100"),
+             highlight: bool = False, legend: bool = False,
+             poi: str | None = Query(None, description="x,y[,z] in landscape-local metres"),
+             background: str | None = Query(None, description="sky colour, hex RRGGBB")) -> Response:
+    scenario, fmt = _split(name, VIEW_SUFFIXES, "view")
+    given = {"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov, "roll": roll,
+             "width": width, "height": height, "datetime": datetime, "quality": quality,
+             "highlight": highlight, "legend": legend, "background": background,
+             "format": VIEW_SUFFIXES[fmt], "poi": _poi(poi)}
+    params = view_params(request, {k: v for k, v in given.items() if v is not None})
+    key = store(request).view_key(ident, scenario, params)
+    early = not_modified(request, key)
+    if early:
+        return early
+    data, key, hit = store(request).view(ident, scenario, params)
+    return cached(data, key, hit, VIEW_FORMATS[params.format])
+
+
+def view_params(request: Request, given: dict):
+    """ViewParams within this service's limits (width and height <= max_size)."""
+    from engine.render import ViewParams
+    limit = request.app.state.settings.max_size
+    problems = [(f, f"must be <= {limit} px on this service") for f in ("width", "height")
+                if isinstance(given.get(f), int) and given[f] > limit]
+    if problems:
+        raise InputError(problems)
+    return ViewParams.parse(given)
+
+
+def _poi(text: str | None):
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise InputError(("poi", "must be x,y or x,y,z in metres")) from None
+    if len(values) not in (2, 3):
+        raise InputError(("poi", "must be x,y or x,y,z in metres"))
+    return dict(zip("xyz", values))
+
+
+def _split(name: str, formats: dict, what: str) -> tuple[str, str]:
+    base, dot, suffix = name.rpartition(".")
+    if not dot or suffix.lower() not in formats:
+        raise NotFoundError(f"{what} {name!r}: ends in one of {', '.join('.' + f for f in formats)}")
+    return base, suffix.lower()

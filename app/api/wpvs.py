@@ -1,0 +1,214 @@
+"""An OGC Web Perspective View Service face (deegree3 WPVS KVP): GetCapabilities and GetView.
+
+Keys are case-insensitive. GetView takes deegree3's parameters: POI (x,y,z), YAW, PITCH,
+DISTANCE, AOV, ROLL, WIDTH, HEIGHT, OUTPUTFORMAT (image/jpeg | image/png), DATASETS
+(``<landscape>`` or ``<landscape>:<scenario>``, first one drawn), STYLES (realistic |
+schematic), QUALITY (0..1 as deegree3, or 1..100), BACKGROUNDCOLOR (0xRRGGBB or #RRGGBB),
+DATETIME (ISO 8601). CRS=EPSG:3035 gives POI in ETRS89-LAEA; without CRS (or CRS=local) POI
+is landscape-local metres, as in the REST API. Unlike deegree3, the camera keys are optional
+(they take the REST defaults). Errors are OGC ExceptionReports (HTTP 400 / 404 / 503).
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+from fastapi import APIRouter, Request, Response
+
+from engine.errors import EngineError
+from engine.grids import lower_left
+from engine.spec import DEFAULT_LOCATION
+from engine.store import regions
+
+from ..errors import headers_for, status_for
+from .common import cached, not_modified, store
+from .landscapes import STYLES, view_params
+
+router = APIRouter(tags=["wpvs"])
+
+OWS = "http://www.opengis.net/ows/1.1"
+WPVS = "http://www.opengis.net/wpvs/1.0.0"
+XLINK = "http://www.w3.org/1999/xlink"
+FORMATS = {"image/jpeg": "jpeg", "image/jpg": "jpeg", "image/png": "png"}
+ET.register_namespace("ows", OWS)
+ET.register_namespace("wpvs", WPVS)
+ET.register_namespace("xlink", XLINK)
+
+
+class OWSException(Exception):
+    def __init__(self, code: str, locator: str, text: str, status: int = 400, headers: dict | None = None):
+        super().__init__(text)
+        self.code, self.locator, self.text, self.status, self.headers = code, locator, text, status, headers or {}
+
+
+def exception_report(e: OWSException) -> Response:
+    root = ET.Element(f"{{{OWS}}}ExceptionReport", {"version": "1.1.0"})
+    ex = ET.SubElement(root, f"{{{OWS}}}Exception", {"exceptionCode": e.code, "locator": e.locator})
+    ET.SubElement(ex, f"{{{OWS}}}ExceptionText").text = e.text
+    return Response(ET.tostring(root, xml_declaration=True, encoding="utf-8"), status_code=e.status,
+                    media_type="application/vnd.ogc.se_xml", headers=e.headers)
+
+
+@router.get("/wpvs", summary="OGC WPVS: GetCapabilities, GetView (deegree3 KVP)", response_class=Response)
+def wpvs(request: Request) -> Response:
+    kvp = {k.upper(): v for k, v in request.query_params.items()}
+    try:
+        service = kvp.get("SERVICE")
+        if service is None:
+            raise OWSException("MissingParameterValue", "SERVICE", "SERVICE is required (SERVICE=WPVS)")
+        if service.upper() != "WPVS":
+            raise OWSException("InvalidParameterValue", "SERVICE", f"SERVICE must be WPVS, not {service!r}")
+        req = kvp.get("REQUEST")
+        if req is None:
+            raise OWSException("MissingParameterValue", "REQUEST", "REQUEST is required: GetCapabilities or GetView")
+        if req.lower() == "getcapabilities":
+            return capabilities(request)
+        if req.lower() == "getview":
+            return get_view(request, kvp)
+        raise OWSException("OperationNotSupported", "REQUEST", f"REQUEST {req!r}: use GetCapabilities or GetView")
+    except OWSException as e:
+        return exception_report(e)
+    except EngineError as e:
+        status = status_for(e)
+        status = 400 if status == 422 else status  # OGC clients expect 400 for a bad parameter
+        field = getattr(e, "field", "") or ""
+        code = ("InvalidParameterValue" if status < 500 else "NoApplicableCode")
+        return exception_report(OWSException(code, _KVP_NAME.get(field.split(".")[0], field.upper()), str(e),
+                                             status, headers_for(e)))
+
+
+_KVP_NAME = {"poi": "POI", "yaw": "YAW", "pitch": "PITCH", "distance": "DISTANCE", "aov": "AOV", "roll": "ROLL",
+             "width": "WIDTH", "height": "HEIGHT", "quality": "QUALITY", "background": "BACKGROUNDCOLOR",
+             "datetime": "DATETIME", "style": "STYLES", "format": "OUTPUTFORMAT"}
+
+
+def _float(kvp: dict, key: str) -> float | None:
+    if key not in kvp or kvp[key] == "":
+        return None
+    try:
+        return float(kvp[key])
+    except ValueError:
+        raise OWSException("InvalidParameterValue", key, f"{key} must be a number, not {kvp[key]!r}") from None
+
+
+def _int(kvp: dict, key: str) -> int | None:
+    v = _float(kvp, key)
+    if v is None:
+        return None
+    if v != int(v):
+        raise OWSException("InvalidParameterValue", key, f"{key} must be a whole number")
+    return int(v)
+
+
+def get_view(request: Request, kvp: dict) -> Response:
+    datasets = [d.strip() for d in kvp.get("DATASETS", "").split(",") if d.strip()]
+    if not datasets:
+        raise OWSException("MissingParameterValue", "DATASETS", "DATASETS is required: a landscape id or "
+                           "region code, optionally with :scenario (DE14:CAP209)")
+    ident, _, scenario = datasets[0].partition(":")
+    scenario = scenario or "baseline"
+    fmt = kvp.get("OUTPUTFORMAT", "image/jpeg").lower()
+    if fmt not in FORMATS:
+        raise OWSException("InvalidParameterValue", "OUTPUTFORMAT", f"OUTPUTFORMAT {fmt!r}: use image/jpeg or image/png")
+    style = (kvp.get("STYLES") or "realistic").split(",")[0].strip().lower() or "realistic"
+    given = {"style": style, "format": FORMATS[fmt]}
+    for key, name in (("YAW", "yaw"), ("PITCH", "pitch"), ("DISTANCE", "distance"), ("AOV", "aov"), ("ROLL", "roll")):
+        v = _float(kvp, key)
+        if v is not None:
+            given[name] = v
+    for key, name in (("WIDTH", "width"), ("HEIGHT", "height")):
+        v = _int(kvp, key)
+        if v is not None:
+            given[name] = v
+    q = _float(kvp, "QUALITY")
+    if q is not None:
+        if not 0 < q <= 100:
+            raise OWSException("InvalidParameterValue", "QUALITY", "QUALITY must be in (0, 1] (or 1..100)")
+        given["quality"] = max(1, round(q * 100)) if q <= 1 else int(round(q))
+    if kvp.get("BACKGROUNDCOLOR"):
+        given["background"] = _colour(kvp["BACKGROUNDCOLOR"])
+    if kvp.get("DATETIME"):
+        given["datetime"] = kvp["DATETIME"]
+    if kvp.get("POI"):
+        given["poi"] = _poi(request, ident, kvp)
+    params = view_params(request, given)
+    key = store(request).view_key(ident, scenario, params)
+    early = not_modified(request, key)
+    if early:
+        return early
+    data, key, hit = store(request).view(ident, scenario, params)
+    return cached(data, key, hit, "image/jpeg" if params.format == "jpeg" else "image/png")
+
+
+def _colour(text: str) -> str:
+    t = text.strip().lower()
+    for prefix in ("0x", "#"):
+        if t.startswith(prefix):
+            t = t[len(prefix):]
+    if len(t) != 6 or any(c not in "0123456789abcdef" for c in t):
+        raise OWSException("InvalidParameterValue", "BACKGROUNDCOLOR", f"BACKGROUNDCOLOR {text!r}: use 0xRRGGBB")
+    return t
+
+
+def _poi(request: Request, ident: str, kvp: dict) -> dict:
+    parts = kvp["POI"].split(",")
+    try:
+        xyz = [float(p) for p in parts]
+    except ValueError:
+        xyz = []
+    if len(xyz) not in (2, 3):
+        raise OWSException("InvalidParameterValue", "POI", "POI must be x,y,z (for example 2570,2570,420)")
+    crs = kvp.get("CRS", "local").upper()
+    if crs in ("EPSG:3035", "URN:OGC:DEF:CRS:EPSG::3035"):
+        xll, yll = _origin(request, ident)
+        xyz[0] -= xll
+        xyz[1] -= yll
+    elif crs != "LOCAL":
+        raise OWSException("InvalidCRS", "CRS", f"CRS {kvp['CRS']!r}: use EPSG:3035, or leave it out for "
+                           "landscape-local metres")
+    return dict(zip("xyz", xyz))
+
+
+def _origin(request: Request, ident: str) -> tuple[float, float]:
+    spec = store(request).spec(ident)
+    loc = (spec.location.lat, spec.location.lon) if spec.location else DEFAULT_LOCATION
+    side = 2 ** spec.n + 1
+    return lower_left(*loc, (side, side), 20.0)
+
+
+def capabilities(request: Request) -> Response:
+    base = str(request.app.state.settings.public_url or request.base_url).rstrip("/")
+    root = ET.Element(f"{{{WPVS}}}Capabilities", {"version": "1.0.0"})
+    ident = ET.SubElement(root, f"{{{OWS}}}ServiceIdentification")
+    ET.SubElement(ident, f"{{{OWS}}}Title").text = "SIAT landscape views"
+    ET.SubElement(ident, f"{{{OWS}}}Abstract").text = (
+        "Perspective views of synthetic 5 x 5 km landscapes (SENSOR 3D Landscape Generator), baseline and "
+        "policy cases, realistic and schematic.")
+    ET.SubElement(ident, f"{{{OWS}}}ServiceType").text = "WPVS"
+    ET.SubElement(ident, f"{{{OWS}}}ServiceTypeVersion").text = "1.0.0"
+    ops = ET.SubElement(root, f"{{{OWS}}}OperationsMetadata")
+    for op in ("GetCapabilities", "GetView"):
+        o = ET.SubElement(ops, f"{{{OWS}}}Operation", {"name": op})
+        http = ET.SubElement(ET.SubElement(o, f"{{{OWS}}}DCP"), f"{{{OWS}}}HTTP")
+        ET.SubElement(http, f"{{{OWS}}}Get", {f"{{{XLINK}}}href": f"{base}/wpvs?"})
+    contents = ET.SubElement(root, f"{{{WPVS}}}Dataset")
+    ET.SubElement(contents, f"{{{OWS}}}Title").text = "Landscapes"
+    for fmt in ("image/jpeg", "image/png"):
+        ET.SubElement(contents, f"{{{WPVS}}}OutputFormat").text = fmt
+    for region in regions():
+        spec = store(request).spec(region["id"])
+        xll, yll = _origin(request, region["id"])
+        side = (2 ** spec.n + 1) * 20.0
+        for scenario in region["scenarios"]:
+            ds = ET.SubElement(contents, f"{{{WPVS}}}Dataset", {"queryable": "0"})
+            ET.SubElement(ds, f"{{{OWS}}}Identifier").text = f"{region['id']}:{scenario}"
+            ET.SubElement(ds, f"{{{OWS}}}Title").text = f"{region['region']} {region['name']}, {scenario}"
+            bbox = ET.SubElement(ds, f"{{{OWS}}}BoundingBox", {"crs": "EPSG:3035"})
+            ET.SubElement(bbox, f"{{{OWS}}}LowerCorner").text = f"{xll:.0f} {yll:.0f}"
+            ET.SubElement(bbox, f"{{{OWS}}}UpperCorner").text = f"{xll + side:.0f} {yll + side:.0f}"
+            for style in STYLES:
+                st = ET.SubElement(ds, f"{{{WPVS}}}Style")
+                ET.SubElement(st, f"{{{OWS}}}Identifier").text = style["id"]
+                ET.SubElement(st, f"{{{OWS}}}Title").text = style["title"]
+    return Response(ET.tostring(root, xml_declaration=True, encoding="utf-8"), media_type="application/xml")
+
+

@@ -1,0 +1,28 @@
+"""Every setting of the service, in one place; each from the environment as SIAT_<NAME>."""
+from __future__ import annotations
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="SIAT_", extra="ignore")
+
+    host: str = Field("127.0.0.1", description="address siat serve binds")
+    port: int = Field(8000, ge=0, le=65535)
+    public_url: str | None = Field(None, description="base URL clients see (behind a proxy); "
+                                                      "else taken from the request and X-Forwarded-* headers")
+    cache_dir: str = Field(".cache/siat", description="on-disk render cache and specs")
+    cache_memory_mb: int = Field(256, ge=0, description="in-memory LRU of views and grids")
+    cache_disk_mb: int = Field(2048, ge=0, description="on-disk store of views and grids")
+    redis_url: str | None = Field(None, description="shared cache across replicas, e.g. redis://redis:6379/0")
+    redis_ttl_s: float | None = Field(None, gt=0, description="expiry of Redis entries; none by default")
+    landscapes_in_memory: int = Field(8, ge=1, description="generated landscapes kept per process")
+    max_n: int = Field(10, ge=5, le=11, description="largest grid (2^n+1) the API generates")
+    max_size: int = Field(4096, ge=16, le=4096, description="largest view width or height (px)")
+    max_body_bytes: int = Field(1 << 20, ge=1024, description="largest request body (REST)")
+    soap_max_body_bytes: int = Field(2 << 20, ge=1024, description="largest SOAP request body")
+    render_timeout_s: float = Field(30.0, gt=0, description="a view not done by then gets 503 + Retry-After")
+    warm: bool = Field(True, description="compile the kernels and start EGL before the first request")
+    log_json: bool = Field(True, description="JSON log lines (one per request)")
+    log_level: str = Field("info")

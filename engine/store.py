@@ -1,0 +1,181 @@
+"""The landscapes a service knows, and everything made from them, behind the caches.
+
+Ids: a posted spec's id is the hash of its normalised JSON and the generator version
+(engine.spec.spec_key), so the same spec always gets the same id; a preset's region code is an
+id too. Specs are kept in their own small cache (any replica can regenerate a landscape from
+its spec: generation is deterministic); generated landscapes in a small in-process LRU; views
+and grids in the render cache, keyed by everything that decides their bytes.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor, TimeoutError as FutureTimeout
+
+from . import __version__
+from .cache import LayeredCache, cache_key
+from .errors import Busy, NotFoundError, SpecError
+from .export import header, layer, layer_names, report_json
+from .grids import PRJ_WKT, to_ascii
+from .landscape import Landscape, generate
+from .spec import LandscapeSpec, parse_spec, preset_spec, presets, spec_key
+
+#: Formats of a grid layer and their media types.
+GRID_FORMATS = {"asc": "text/plain; charset=us-ascii", "prj": "text/plain; charset=us-ascii",
+                "tif": "image/tiff"}
+VIEW_FORMATS = {"jpeg": "image/jpeg", "png": "image/png"}
+
+
+class LandscapeStore:
+    """create / spec / landscape / report / grid / view: the whole service, without HTTP."""
+
+    def __init__(self, cache: LayeredCache, specs: LayeredCache, *, max_n: int = 10,
+                 memo_size: int = 8, render_timeout_s: float = 30.0,
+                 on_generate: Callable[[float], None] | None = None,
+                 on_render: Callable[[float], None] | None = None):
+        self.cache, self.specs = cache, specs
+        self.max_n, self.render_timeout_s = max_n, render_timeout_s
+        self.on_generate = on_generate or (lambda s: None)
+        self.on_render = on_render or (lambda s: None)
+        self._memo: OrderedDict[str, Landscape] = OrderedDict()
+        self._memo_size = memo_size
+        self._lock = threading.Lock()
+        self._flights: dict[str, Future] = {}
+        self._renders = ThreadPoolExecutor(max_workers=2, thread_name_prefix="view")
+
+    # --- specs and ids ----------------------------------------------------------------------
+
+    def create(self, data) -> str:
+        """Validate and keep a spec; its id."""
+        spec = data if isinstance(data, LandscapeSpec) else parse_spec(data)
+        if spec.n > self.max_n:
+            raise SpecError(("n", f"must be <= {self.max_n} through this service (got {spec.n})"))
+        from .spec import Plan
+        Plan(spec)  # shares and the rest must resolve, or it is refused now, not on first use
+        key = spec_key(spec)
+        self.specs.put(f"spec-{key}", spec.model_dump_json().encode())
+        return key
+
+    def spec(self, ident: str) -> LandscapeSpec:
+        if ident in presets():
+            return preset_spec(ident)
+        found = self.specs.get(f"spec-{ident}") if _is_key(ident) else None
+        if found is None:
+            raise NotFoundError(f"landscape {ident!r}: no such landscape (POST a spec to "
+                                f"/api/v1/landscapes, or use a region code: {', '.join(presets())})")
+        return parse_spec(found[0])
+
+    def landscape(self, ident: str) -> Landscape:
+        """The generated landscape, from the memo or made once however many ask at a time."""
+        spec = self.spec(ident)
+        key = spec_key(spec)
+        with self._lock:
+            if key in self._memo:
+                self._memo.move_to_end(key)
+                return self._memo[key]
+            flight = self._flights.get(key)
+            leader = flight is None
+            if leader:
+                flight = self._flights[key] = Future()
+        if not leader:
+            return flight.result()
+        try:
+            t = time.perf_counter()
+            ls = generate(spec)
+            self.on_generate(time.perf_counter() - t)
+        except BaseException as e:
+            flight.set_exception(e)
+            raise
+        finally:
+            with self._lock:
+                self._flights.pop(key, None)
+        with self._lock:
+            self._memo[key] = ls
+            while len(self._memo) > self._memo_size:
+                self._memo.popitem(last=False)
+        flight.set_result(ls)
+        return ls
+
+    def scenarios(self, ident: str) -> list[str]:
+        return list(self.spec(ident).scenarios)
+
+    # --- products ---------------------------------------------------------------------------
+
+    def report(self, ident: str) -> bytes:
+        ls = self.landscape(ident)
+        return report_json(ls).encode()
+
+    def grid_key(self, ident: str, name: str, fmt: str) -> str:
+        if fmt not in GRID_FORMATS:
+            raise NotFoundError(f"grid format {fmt!r}: formats are {', '.join(GRID_FORMATS)}")
+        return cache_key("grid", spec_key(self.spec(ident)), name, fmt, __version__)
+
+    def grid(self, ident: str, name: str, fmt: str) -> tuple[bytes, str, bool]:
+        """(bytes, key, hit) of a grid layer as ESRI ASCII, its .prj, or GeoTIFF."""
+        key = self.grid_key(ident, name, fmt)
+
+        def make() -> bytes:
+            ls = self.landscape(ident)
+            if name not in layer_names(ls):
+                layer(ls, name)  # raises NotFoundError naming the layers
+            if fmt == "prj":
+                return (PRJ_WKT + "\n").encode()
+            values, decimals = layer(ls, name)
+            if fmt == "tif":
+                from .grids import to_geotiff
+                return to_geotiff(values, header(ls), decimals)
+            return to_ascii(values, header(ls), decimals).encode("ascii")
+
+        data, hit = self.cache.get_or_create(key, make)
+        return data, key, hit
+
+    def view_key(self, ident: str, scenario: str, params) -> str:
+        from .render import RENDERER_VERSION
+        spec = self.spec(ident)
+        if scenario not in spec.scenarios:
+            raise NotFoundError(f"scenario {scenario!r}: {ident} has {', '.join(spec.scenarios)}")
+        return cache_key("view", spec_key(spec), scenario, params.model_dump(mode="json"),
+                         __version__, RENDERER_VERSION)
+
+    def view(self, ident: str, scenario: str, params) -> tuple[bytes, str, bool]:
+        """(image bytes, key, hit). A render that outlasts render_timeout_s raises Busy; it
+        goes on and lands in the cache, so the retry the 503 asks for is a hit."""
+        key = self.view_key(ident, scenario, params)
+        data, hit = self.cache.get_or_create(key, lambda: self._render(key, ident, scenario, params))
+        return data, key, hit
+
+    def _render(self, key: str, ident: str, scenario: str, params) -> bytes:
+        from .render import render_view
+
+        def job() -> bytes:
+            t = time.perf_counter()
+            out = render_view(self.landscape(ident), scenario, params)
+            self.on_render(time.perf_counter() - t)
+            return out
+
+        future = self._renders.submit(job)
+        try:
+            return future.result(timeout=self.render_timeout_s)
+        except FutureTimeout:
+            future.add_done_callback(lambda f: f.exception() is None and self.cache.put(key, f.result()))
+            raise Busy(f"the view is still rendering after {self.render_timeout_s:g} s; "
+                       "retry shortly", retry_after_s=max(1, int(self.render_timeout_s / 2))) from None
+
+    def close(self) -> None:
+        self._renders.shutdown(wait=True)
+
+
+def _is_key(ident: str) -> bool:
+    return len(ident) == 24 and all(c in "0123456789abcdef" for c in ident)
+
+
+def regions() -> list[dict]:
+    """The presets as the API lists them."""
+    out = []
+    for code, r in presets().items():
+        out.append({"id": code, "region": code, "name": r.get("name", ""), "location": r.get("location"),
+                    "n": r.get("n", 8), "seed": r.get("seed", 0), "scenarios": list(r["scenarios"]),
+                    "assumptions": r.get("_assumptions", "")})
+    return out

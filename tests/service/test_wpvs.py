@@ -1,0 +1,75 @@
+"""The OGC face: capabilities an OGC client recognises, GetView with deegree3's keys."""
+import io
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from PIL import Image
+
+OWS = "{http://www.opengis.net/ows/1.1}"
+WPVS = "{http://www.opengis.net/wpvs/1.0.0}"
+
+
+def test_capabilities_list_datasets_styles_formats(client):
+    r = client.get("/wpvs", params={"service": "WPVS", "request": "GetCapabilities"})
+    assert r.status_code == 200 and "xml" in r.headers["content-type"]
+    root = ET.fromstring(r.content)
+    assert root.tag == f"{WPVS}Capabilities"
+    assert root.find(f"{OWS}ServiceIdentification/{OWS}ServiceType").text == "WPVS"
+    ops = {o.get("name") for o in root.iter(f"{OWS}Operation")}
+    assert ops == {"GetCapabilities", "GetView"}
+    ids = {d.find(f"{OWS}Identifier").text for d in root.iter(f"{WPVS}Dataset") if d.find(f"{OWS}Identifier") is not None}
+    assert {"DE14:baseline", "DE14:CAP209", "SE061:CAP219"} <= ids
+    formats = {f.text for f in root.iter(f"{WPVS}OutputFormat")}
+    assert formats == {"image/jpeg", "image/png"}
+    styles = {s.find(f"{OWS}Identifier").text for s in root.iter(f"{WPVS}Style")}
+    assert styles == {"realistic", "schematic"}
+
+
+def test_getview_deegree_keys_case_insensitive(client):
+    params = {"SERVICE": "WPVS", "REQUEST": "GetView", "VERSION": "1.0.0", "DATASETS": "DE14:CAP209",
+              "STYLES": "schematic", "POI": "2570,2570,500", "YAW": "45", "PITCH": "30", "DISTANCE": "3000",
+              "AOV": "60", "ROLL": "0", "WIDTH": "240", "HEIGHT": "180", "OUTPUTFORMAT": "image/png",
+              "BACKGROUNDCOLOR": "0x87CEEB", "QUALITY": "0.9", "DATETIME": "2025-06-21T12:00:00"}
+    r = client.get("/wpvs", params=params)
+    assert r.status_code == 200, r.text
+    img = Image.open(io.BytesIO(r.content))
+    assert img.format == "PNG" and img.size == (240, 180)
+    lower = client.get("/wpvs", params={k.lower(): v for k, v in params.items()})
+    assert lower.content == r.content
+
+
+def test_getview_poi_in_etrs89_laea(client):
+    report = client.get("/api/v1/landscapes/DE14").json()
+    x, y = report["xllcorner"] + 2570, report["yllcorner"] + 2570
+    common = {"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "WIDTH": "160", "HEIGHT": "120",
+              "OUTPUTFORMAT": "image/png"}
+    a = client.get("/wpvs", params={**common, "CRS": "EPSG:3035", "POI": f"{x},{y},500"}).content
+    b = client.get("/wpvs", params={**common, "POI": "2570,2570,500"}).content
+    assert a == b
+
+
+@pytest.mark.parametrize("params, code, locator", [
+    ({"REQUEST": "GetCapabilities"}, "MissingParameterValue", "SERVICE"),
+    ({"SERVICE": "WMS", "REQUEST": "GetCapabilities"}, "InvalidParameterValue", "SERVICE"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetMap"}, "OperationNotSupported", "REQUEST"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetView"}, "MissingParameterValue", "DATASETS"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "YAW": "north"}, "InvalidParameterValue", "YAW"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "PITCH": "120"}, "InvalidParameterValue", "PITCH"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "OUTPUTFORMAT": "image/gif"}, "InvalidParameterValue", "OUTPUTFORMAT"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "BACKGROUNDCOLOR": "red"}, "InvalidParameterValue", "BACKGROUNDCOLOR"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "POI": "1,2,3", "CRS": "EPSG:4326"}, "InvalidCRS", "CRS"),
+])
+def test_errors_are_exception_reports(client, params, code, locator):
+    r = client.get("/wpvs", params=params)
+    assert r.status_code == 400
+    root = ET.fromstring(r.content)
+    assert root.tag == f"{OWS}ExceptionReport"
+    ex = root.find(f"{OWS}Exception")
+    assert ex.get("exceptionCode") == code and ex.get("locator") == locator
+    assert ex.find(f"{OWS}ExceptionText").text
+
+
+def test_unknown_dataset_is_404_exception_report(client):
+    r = client.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "XX9:baseline"})
+    assert r.status_code == 404 and b"ExceptionReport" in r.content
