@@ -26,6 +26,7 @@ from engine.store import LandscapeStore
 
 from . import errors
 from .api import landscapes, ops, wpvs
+from .api.front import CacheFront
 from .logs import configure
 from .metrics import Metrics
 from .settings import Settings
@@ -49,15 +50,27 @@ def build_store(settings: Settings, metrics: Metrics | None = None) -> Landscape
 
 
 def warm(store: LandscapeStore) -> None:
-    """Load the compiled kernels and start EGL, so that the first request pays neither."""
+    """Load the compiled kernels, start EGL and compile both styles' shaders (a tiny view
+    each), so that the first request pays for none of it. The GL side runs beside numba's."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from engine.landscape import generate
     from engine.spec import preset_spec
-    generate(preset_spec("MT00", n=5))
-    try:
-        from engine import render
-        render.start()
-    except EngineError as e:  # no EGL here: grids still work; /readyz says so
-        log.warning("render unavailable: %s", e)
+
+    def gl() -> None:
+        try:
+            from engine import render
+            render.start()
+            tiny = generate(preset_spec("MT00", n=5))
+            for style in ("realistic", "schematic"):
+                render.render_view(tiny, "baseline", render.ViewParams.parse({"style": style, "width": 32, "height": 24}))
+        except EngineError as e:  # no EGL here: grids still work; /readyz says so
+            log.warning("render unavailable: %s", e)
+
+    with ThreadPoolExecutor(1) as pool:
+        gl_done = pool.submit(gl)
+        generate(preset_spec("DE14", n=6))
+        gl_done.result()
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -112,7 +125,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return JSONResponse({"error": "InternalError", "status": 500, "message": "internal error", "problems": []},
                             status_code=500)
 
-    return RequestContext(BodyLimit(SoapRoute(app, app.state.soap), settings.max_body_bytes), app)
+    return RequestContext(CacheFront(BodyLimit(SoapRoute(app, app.state.soap), settings.max_body_bytes), app), app)
 
 
 class _Deferred:

@@ -26,6 +26,7 @@ from spyne.server.wsgi import WsgiApplication
 from engine.errors import EngineError, InputError
 from engine.store import regions
 
+from .api.landscapes import view_params
 from .errors import soap_faultcode
 
 TNS = "urn:siat:landscapes"
@@ -58,13 +59,8 @@ def make_service(store, settings):
                      "roll": roll, "width": width, "height": height, "quality": quality,
                      "highlight": highlight, "legend": legend, "datetime": datetime, "format": "jpeg"}
             try:
-                from engine.render import ViewParams
-                given = {k: v for k, v in given.items() if v is not None}
-                limit = settings.max_size
-                for f in ("width", "height"):
-                    if given.get(f, 0) > limit:
-                        raise InputError((f, f"must be <= {limit} px on this service"))
-                data, _, _ = store.view(landscape, scenario or "baseline", ViewParams.parse(given))
+                params = view_params(settings.max_size, {k: v for k, v in given.items() if v is not None})
+                data, _, _ = store.view(landscape, scenario or "baseline", params)
                 return [data]
             except Exception as e:
                 raise _fault(e) from None

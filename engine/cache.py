@@ -506,6 +506,18 @@ class LayeredCache:
         self._count(found)
         return found
 
+    def get_local(self, key: str) -> bytes | None:
+        """The bytes if the memory layer holds them, else None: no I/O, never blocks on a
+        store, so an event loop may call it. Counts a hit; a None counts nothing (the caller
+        goes on to get_or_create, which counts)."""
+        first = self.layers[0] if self.layers else None
+        if first is None or first.name != "memory":
+            return None
+        data = first.get(key)
+        if data is not None:
+            self._count((data, first.name))
+        return data
+
     def put(self, key: str, data: bytes) -> None:
         data = bytes(data)
         for layer in self.layers:

@@ -40,6 +40,7 @@ class LandscapeStore:
         self.on_generate = on_generate or (lambda s: None)
         self.on_render = on_render or (lambda s: None)
         self._memo: OrderedDict[str, Landscape] = OrderedDict()
+        self._ids: dict[str, tuple[LandscapeSpec, str]] = {}
         self._memo_size = memo_size
         self._lock = threading.Lock()
         self._flights: dict[str, Future] = {}
@@ -59,18 +60,30 @@ class LandscapeStore:
         return key
 
     def spec(self, ident: str) -> LandscapeSpec:
+        return self._known(ident)[0]
+
+    def _known(self, ident: str) -> tuple[LandscapeSpec, str]:
+        """(spec, spec_key) of an id; kept once seen (an id's spec never changes), so a cache
+        hit costs no validation or hashing of the spec."""
+        known = self._ids.get(ident)
+        if known is not None:
+            return known
         if ident in presets():
-            return preset_spec(ident)
-        found = self.specs.get(f"spec-{ident}") if _is_key(ident) else None
-        if found is None:
-            raise NotFoundError(f"landscape {ident!r}: no such landscape (POST a spec to "
-                                f"/api/v1/landscapes, or use a region code: {', '.join(presets())})")
-        return parse_spec(found[0])
+            spec = preset_spec(ident)
+        else:
+            found = self.specs.get(f"spec-{ident}") if _is_key(ident) else None
+            if found is None:
+                raise NotFoundError(f"landscape {ident!r}: no such landscape (POST a spec to "
+                                    f"/api/v1/landscapes, or use a region code: {', '.join(presets())})")
+            spec = parse_spec(found[0])
+        known = self._ids[ident] = (spec, spec_key(spec))
+        while len(self._ids) > 4096:  # ids are tiny; the bound only stops a flood of posts
+            self._ids.pop(next(iter(self._ids)))
+        return known
 
     def landscape(self, ident: str) -> Landscape:
         """The generated landscape, from the memo or made once however many ask at a time."""
-        spec = self.spec(ident)
-        key = spec_key(spec)
+        spec, key = self._known(ident)
         with self._lock:
             if key in self._memo:
                 self._memo.move_to_end(key)
@@ -110,7 +123,7 @@ class LandscapeStore:
     def grid_key(self, ident: str, name: str, fmt: str) -> str:
         if fmt not in GRID_FORMATS:
             raise NotFoundError(f"grid format {fmt!r}: formats are {', '.join(GRID_FORMATS)}")
-        return cache_key("grid", spec_key(self.spec(ident)), name, fmt, __version__)
+        return cache_key("grid", self._known(ident)[1], name, fmt, __version__)
 
     def grid(self, ident: str, name: str, fmt: str) -> tuple[bytes, str, bool]:
         """(bytes, key, hit) of a grid layer as ESRI ASCII, its .prj, or GeoTIFF."""
@@ -133,11 +146,14 @@ class LandscapeStore:
 
     def view_key(self, ident: str, scenario: str, params) -> str:
         from .render import RENDERER_VERSION
-        spec = self.spec(ident)
+        spec, key = self._known(ident)
         if scenario not in spec.scenarios:
             raise NotFoundError(f"scenario {scenario!r}: {ident} has {', '.join(spec.scenarios)}")
-        return cache_key("view", spec_key(spec), scenario, params.model_dump(mode="json"),
-                         __version__, RENDERER_VERSION)
+        return cache_key("view", key, scenario, params.model_dump(mode="json"), __version__, RENDERER_VERSION)
+
+    def is_known(self, ident: str) -> bool:
+        """Whether ``ident`` resolves without I/O (seen before in this process)."""
+        return ident in self._ids
 
     def view(self, ident: str, scenario: str, params) -> tuple[bytes, str, bool]:
         """(image bytes, key, hit). A render that outlasts render_timeout_s raises Busy; it

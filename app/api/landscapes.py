@@ -1,6 +1,7 @@
 """/api/v1: regions, styles, land uses, landscapes, their grids and their views."""
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Query, Request, Response
@@ -57,54 +58,82 @@ def get_landscape(request: Request, ident: str) -> Response:
 
 @router.get("/landscapes/{ident}/grids/{name}", summary="A grid layer: .asc (ESRI ASCII), .prj, .tif (GeoTIFF)",
             response_class=Response)
-def get_grid(request: Request, ident: str, name: str) -> Response:
+async def get_grid(request: Request, ident: str, name: str) -> Response:
     layer, fmt = _split(name, GRID_FORMATS, "grid")
-    key = store(request).grid_key(ident, layer, fmt)
-    early = not_modified(request, key)
-    if early:
-        return early
-    data, key, hit = store(request).grid(ident, layer, fmt)
-    return cached(data, key, hit, GRID_FORMATS[fmt], filename=f"{ident}-{name}")
+    return await answer(request, ident, lambda s: s.grid_key(ident, layer, fmt), lambda s: s.grid(ident, layer, fmt),
+                        GRID_FORMATS[fmt], filename=f"{ident}-{name}")
+
+
+async def answer(request: Request, ident: str, key_of, make, media_type: str, filename: str | None = None) -> Response:
+    """304, a hit from memory right here on the event loop, or the full path (other layers,
+    rendering, generating) on a worker thread. Keys of ids not yet seen need I/O: thread too."""
+    s = store(request)
+    if s.is_known(ident):
+        key = key_of(s)
+        early = not_modified(request, key)
+        if early:
+            return early
+        data = s.cache.get_local(key)
+        if data is not None:
+            return cached(data, key, True, media_type, filename)
+    else:
+        key = await run_in_threadpool(key_of, s)
+        early = not_modified(request, key)
+        if early:
+            return early
+    data, key, hit = await run_in_threadpool(make, s)
+    return cached(data, key, hit, media_type, filename)
 
 
 @router.get("/landscapes/{ident}/views/{name}", summary="A perspective view (.jpg or .png)",
             response_class=Response)
-def get_view(request: Request, ident: str, name: str,
-             style: Literal["realistic", "schematic"] = "realistic",
-             yaw: float | None = Query(None, description="degrees clockwise from north"),
-             pitch: float | None = Query(None, description="degrees; positive looks down from above the POI"),
-             distance: float | None = Query(None, description="m from observer to POI"),
-             aov: float | None = Query(None, description="full vertical angle of view, degrees"),
-             roll: float | None = None,
-             width: int | None = None, height: int | None = None,
-             datetime: str | None = Query(None, description="ISO 8601; sets the sun"),
-             quality: int | None = Query(None, description="JPEG quality 1..100"),
-             highlight: bool = False, legend: bool = False,
-             poi: str | None = Query(None, description="x,y[,z] in landscape-local metres"),
-             background: str | None = Query(None, description="sky colour, hex RRGGBB")) -> Response:
+async def get_view(request: Request, ident: str, name: str,
+                   style: Literal["realistic", "schematic"] = "realistic",
+                   yaw: float | None = Query(None, description="degrees clockwise from north"),
+                   pitch: float | None = Query(None, description="degrees; positive looks down from above the POI"),
+                   distance: float | None = Query(None, description="m from observer to POI"),
+                   aov: float | None = Query(None, description="full vertical angle of view, degrees"),
+                   roll: float | None = None,
+                   width: int | None = None, height: int | None = None,
+                   datetime: str | None = Query(None, description="ISO 8601; sets the sun"),
+                   quality: int | None = Query(None, description="JPEG quality 1..100"),
+                   highlight: bool = False, legend: bool = False,
+                   poi: str | None = Query(None, description="x,y[,z] in landscape-local metres"),
+                   background: str | None = Query(None, description="sky colour, hex RRGGBB")) -> Response:
+    # the declared parameters document and type-check the query; view_request reads it, the
+    # same way app.api.front does for hits
+    scenario, params = view_request(request.app.state.settings.max_size, name, request.query_params)
+    return await answer(request, ident, lambda s: s.view_key(ident, scenario, params),
+                        lambda s: s.view(ident, scenario, params), VIEW_FORMATS[params.format])
+
+
+VIEW_QUERY = ("style", "yaw", "pitch", "distance", "aov", "roll", "width", "height", "datetime", "quality",
+              "highlight", "legend", "background")
+
+
+def view_request(limit: int, name: str, query: Mapping[str, str]):
+    """(scenario, ViewParams) of a view's file name and query string."""
     scenario, fmt = _split(name, VIEW_SUFFIXES, "view")
-    given = {"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov, "roll": roll,
-             "width": width, "height": height, "datetime": datetime, "quality": quality,
-             "highlight": highlight, "legend": legend, "background": background,
-             "format": VIEW_SUFFIXES[fmt], "poi": _poi(poi)}
-    params = view_params(request, {k: v for k, v in given.items() if v is not None})
-    key = store(request).view_key(ident, scenario, params)
-    early = not_modified(request, key)
-    if early:
-        return early
-    data, key, hit = store(request).view(ident, scenario, params)
-    return cached(data, key, hit, VIEW_FORMATS[params.format])
+    given = {k: query[k] for k in VIEW_QUERY if k in query}
+    if "poi" in query:
+        given["poi"] = _poi(query["poi"])
+    given["format"] = VIEW_SUFFIXES[fmt]
+    return scenario, view_params(limit, given)
 
 
-def view_params(request: Request, given: dict):
-    """ViewParams within this service's limits (width and height <= max_size)."""
+def view_params(limit: int, given: dict):
+    """ViewParams within this service's limits (width and height <= limit)."""
     from engine.render import ViewParams
-    limit = request.app.state.settings.max_size
+    params = ViewParams.parse(given)
+    if max(params.width, params.height) > limit and "width" not in given and "height" not in given:
+        scale = limit / max(params.width, params.height)  # the default size, shrunk to fit
+        params = ViewParams.parse({**given, "width": max(16, int(params.width * scale)),
+                                   "height": max(16, int(params.height * scale))})
     problems = [(f, f"must be <= {limit} px on this service") for f in ("width", "height")
-                if isinstance(given.get(f), int) and given[f] > limit]
+                if getattr(params, f) > limit]
     if problems:
         raise InputError(problems)
-    return ViewParams.parse(given)
+    return params
 
 
 def _poi(text: str | None):

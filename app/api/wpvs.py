@@ -130,7 +130,7 @@ def get_view(request: Request, kvp: dict) -> Response:
         given["datetime"] = kvp["DATETIME"]
     if kvp.get("POI"):
         given["poi"] = _poi(request, ident, kvp)
-    params = view_params(request, given)
+    params = view_params(request.app.state.settings.max_size, given)
     key = store(request).view_key(ident, scenario, params)
     early = not_modified(request, key)
     if early:

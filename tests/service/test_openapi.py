@@ -21,14 +21,16 @@ def test_no_input_gives_a_server_error(live_schema):
     for result in live_schema.get_all_operations():
         op = result.ok()
 
-        @given(op.as_strategy(), st.data())
+        @given(op.as_strategy(), st.integers(0, 3), st.data())
         @settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck), database=None)
-        def run(case, data):
+        def run(case, pick, data):
             params = case.path_parameters or {}
-            if "ident" in params and data.draw(st.booleans()):
+            if "ident" in params and pick:  # most cases on a real landscape and layer
                 params["ident"] = data.draw(st.sampled_from(PRESETS))
                 if op.path in NAMES:
                     params["name"] = data.draw(st.sampled_from(NAMES[op.path]))
+                if pick == 2:  # some with none of the fuzzed query: the defaults must render
+                    case.query = {}
             response = case.call(timeout=120)
             statuses.setdefault(op.path, set()).add(response.status_code)
             case.validate_response(response, checks=[not_a_server_error])

@@ -53,7 +53,7 @@ def test_get_grid_and_create(soap, client):
 @pytest.mark.parametrize("call, words", [
     (lambda s: s.service.GetView(landscape="NOPE"), "no such landscape"),
     (lambda s: s.service.GetView(landscape="DE14", pitch=100.0), "pitch"),
-    (lambda s: s.service.GetView(landscape="DE14", width=9000), "width: must be <= 4096"),
+    (lambda s: s.service.GetView(landscape="DE14", width=9000), "width: Input should be less than or equal to 4096"),
     (lambda s: s.service.GetGrid(landscape="DE14", layer="nope"), "no such layer"),
     (lambda s: s.service.CreateLandscape(spec="{not json"), "spec: not valid JSON"),
     (lambda s: s.service.CreateLandscape(spec='{"region": "X"}'), "scenarios"),
