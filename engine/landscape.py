@@ -20,7 +20,7 @@ from .landuse import CODES, KEYS, LAND_USES, SUB_BY_CODE, SUB_LAND_USES
 from .policy import derive_policy, rule_warnings
 from .spec import CELLSIZE, DIRECTIONS, ELEVATION_CLASSES, LandscapeSpec, resolve, spec_key
 from .suitability import Suitability, characteristics, default_centre_count, developing_centres, slope_degrees
-from .terrain import artificial_dem, class_shares
+from .terrain import artificial_dem, class_shares, network_step
 
 
 @dataclass
@@ -174,7 +174,8 @@ def _terrain(plan, external: ExternalGrids, notes: list[str]):
             n = _grid_n(values.shape)
             if n != plan.spec.n:
                 notes.append(f"n: {n}, from the {values.shape[0]} x {values.shape[1]} baseline grid")
-        dem, _ = artificial_dem(plan.elevation, n, plan.spec.roughness, _rng(plan.spec.seed, "terrain"))
+        dem, plan.network = artificial_dem(plan.elevation, n, plan.spec.roughness, _rng(plan.spec.seed, "terrain"))
+        plan.network_step = network_step(n)
         return dem, header
     values, header = external.dem
     if np.isnan(values).any():
@@ -248,6 +249,9 @@ def build_report(ls: Landscape, plan, notes: list[str], warnings: list[str]) -> 
             "requested": plan.elevation or None,
             "realized": class_shares(ls.dem),
             "min": float(ls.dem.min()), "max": float(ls.dem.max()),
+            # the 9 x 9 spatial network as it stands in the DEM (cells every network_step)
+            "network": None if plan.network is None else np.round(plan.network.astype(float), 2).tolist(),
+            "network_step": plan.network_step,
         },
         "centres": [{"row": int(r), "col": int(c), "z": float(ls.dem[r, c])} for r, c in ls.centres],
         "scenarios": {

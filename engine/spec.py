@@ -227,6 +227,8 @@ class Plan:
         self.intervals = {k: _interval(k, spec.intervals.get(k)) for k in KEYS}
         self.location = (spec.location.lat, spec.location.lon) if spec.location else DEFAULT_LOCATION
         self.cellsize = CELLSIZE  # an external DEM brings its own
+        self.network = None       # the DEM's 9 x 9 spatial network, once generated
+        self.network_step = None
 
     @property
     def policies(self) -> list[str]:

@@ -44,6 +44,7 @@ class LandscapeStore:
         self._memo_size = memo_size
         self._lock = threading.Lock()
         self._flights: dict[str, Future] = {}
+        self._pending: dict[str, Future] = {}  # renders under way, by view key
         self._renders = ThreadPoolExecutor(max_workers=2, thread_name_prefix="view")
 
     # --- specs and ids ----------------------------------------------------------------------
@@ -117,8 +118,10 @@ class LandscapeStore:
     # --- products ---------------------------------------------------------------------------
 
     def report(self, ident: str) -> bytes:
-        ls = self.landscape(ident)
-        return report_json(ls).encode()
+        """report.json, cached like grids and views (a replica that has it need not generate)."""
+        key = cache_key("report", self._known(ident)[1], __version__)
+        data, _ = self.cache.get_or_create(key, lambda: report_json(self.landscape(ident)).encode())
+        return data
 
     def grid_key(self, ident: str, name: str, fmt: str) -> str:
         if fmt not in GRID_FORMATS:
@@ -171,13 +174,23 @@ class LandscapeStore:
             self.on_render(time.perf_counter() - t)
             return out
 
-        future = self._renders.submit(job)
+        with self._lock:  # a render that outlasted an earlier request is waited for, not redone
+            future = self._pending.get(key)
+            if future is None:
+                future = self._pending[key] = self._renders.submit(job)
+                future.add_done_callback(lambda f: self._landed(key, f))
         try:
             return future.result(timeout=self.render_timeout_s)
         except FutureTimeout:
-            future.add_done_callback(lambda f: f.exception() is None and self.cache.put(key, f.result()))
             raise Busy(f"the view is still rendering after {self.render_timeout_s:g} s; "
                        "retry shortly", retry_after_s=max(1, int(self.render_timeout_s / 2))) from None
+
+    def _landed(self, key: str, future: Future) -> None:
+        """A render is done: into the cache (also when no request waits for it any more)."""
+        with self._lock:
+            self._pending.pop(key, None)
+        if not future.cancelled() and future.exception() is None:
+            self.cache.put(key, future.result())
 
     def close(self) -> None:
         self._renders.shutdown(wait=True)

@@ -6,8 +6,12 @@ cd "$(dirname "$0")/.."
 
 need=()
 have_pkg() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
-# EGL + Mesa's llvmpipe for headless OpenGL; libgomp1 for numba's threading layer.
-for p in libegl1 libgl1-mesa-dri libgomp1 ca-certificates; do have_pkg "$p" || need+=("$p"); done
+extras="${1:-}"
+# EGL + Mesa's llvmpipe for headless OpenGL; libgomp1 for numba's threading layer; the tests
+# also start real redis-server processes (the shared cache across replicas).
+pkgs=(libegl1 libgl1-mesa-dri libgomp1 ca-certificates)
+[ "$extras" = "test" ] && pkgs+=(redis-server)
+for p in "${pkgs[@]}"; do have_pkg "$p" || need+=("$p"); done
 PY=""
 for c in python3.11 python3; do
   if command -v "$c" >/dev/null && "$c" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then PY=$(command -v "$c"); break; fi
@@ -30,7 +34,6 @@ if [ -z "$PY" ]; then
   exit 1
 fi
 
-extras="${1:-}"
 stamp=".venv/.installed${extras:+-$extras}"
 if [ ! -x .venv/bin/python ]; then "$PY" -m venv .venv; fi
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then

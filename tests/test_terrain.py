@@ -84,3 +84,13 @@ def test_roughness_makes_rougher_terrain():
 def test_fbm_is_a_unit_field():
     f = terrain.fbm((100, 120), 0.8, np.random.default_rng(0))
     assert f.shape == (100, 120) and f.min() == 0 and f.max() == 1
+
+
+def test_report_holds_the_network_as_it_stands_in_the_dem():
+    from engine.landscape import generate
+    from engine.spec import preset_spec
+    ls = generate(preset_spec("DE14", n=7))
+    net = np.array(ls.report["elevation"]["network"])
+    step = ls.report["elevation"]["network_step"]
+    assert net.shape == (9, 9) and step == 16
+    np.testing.assert_allclose(ls.dem[::step, ::step], net, atol=0.006)

@@ -69,3 +69,23 @@ def test_disk_cache_survives_a_restart(disk_only, tmp_path):
     disk_only.start()
     again = httpx.get(disk_only.url + url, timeout=120)
     assert again.headers["x-cache"] == "HIT" and again.content == first.content
+
+
+def test_render_timeout_is_503_with_retry_after_then_a_hit(tmp_path):
+    s = Server(tmp_path, render_timeout_s=0.05).start()
+    try:
+        url = f"{s.url}/api/v1/landscapes/SE061/views/CAP209.jpg?width=1600&height=1200&yaw=321"
+        r = httpx.get(url, timeout=60)
+        assert r.status_code == 503 and int(r.headers["retry-after"]) >= 1
+        assert r.json()["error"] == "Busy"
+        for _ in range(100):  # the render went on and lands in the cache
+            again = httpx.get(url, timeout=60)
+            if again.status_code == 200:
+                break
+            import time
+            time.sleep(0.2)
+        assert again.status_code == 200  # the very render the 503 was about, waited for or cached
+        Image.open(io.BytesIO(again.content)).load()
+        assert httpx.get(url, timeout=60).headers["x-cache"] == "HIT"
+    finally:
+        s.stop()
