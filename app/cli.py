@@ -86,6 +86,54 @@ def generate(
 
 
 @app.command()
+def render(
+    out: Path = typer.Option(..., "--out", help="image file to write: .jpg/.jpeg or .png"),
+    region: Optional[str] = typer.Option(None, "--region", help="a preset NUTS x region: RO024, MT00, DE14, SE061"),
+    spec: Optional[Path] = typer.Option(None, "--spec", help="a landscape spec (JSON)"),
+    scenario: str = typer.Option("baseline", "--scenario", help="baseline or a policy case (CAP209, ...)"),
+    style: str = typer.Option("realistic", "--style", help="realistic | schematic"),
+    seed: Optional[int] = typer.Option(None, "--seed"),
+    n: Optional[int] = typer.Option(None, "--n"),
+    yaw: Optional[float] = typer.Option(None, "--yaw", help="view direction, degrees clockwise from north"),
+    pitch: Optional[float] = typer.Option(None, "--pitch", help="degrees; positive: above the POI, looking down"),
+    distance: Optional[float] = typer.Option(None, "--distance", help="m from observer to POI"),
+    aov: Optional[float] = typer.Option(None, "--aov", help="full vertical angle of view, degrees"),
+    roll: Optional[float] = typer.Option(None, "--roll"),
+    width: Optional[int] = typer.Option(None, "--width"),
+    height: Optional[int] = typer.Option(None, "--height"),
+    datetime: Optional[str] = typer.Option(None, "--datetime", help="ISO 8601: the sun's position"),
+    quality: Optional[int] = typer.Option(None, "--quality", help="JPEG quality 1..100"),
+    poi: Optional[str] = typer.Option(None, "--poi", help="x,y[,z] landscape-local metres"),
+    highlight: bool = typer.Option(False, "--highlight", help="changed cells in dark blue"),
+    legend: bool = typer.Option(False, "--legend", help="a legend of the land uses in view"),
+):
+    """Render a perspective view of a landscape to a JPEG or PNG file."""
+    from engine.errors import InputError
+    from engine.grids import atomic_write
+    from engine.landscape import generate as make
+    from engine.render import ViewParams, render_view
+    suffix = out.suffix.lower().lstrip(".")
+    formats = {"jpg": "jpeg", "jpeg": "jpeg", "png": "png"}
+    if suffix not in formats:
+        raise InputError(("--out", "must end in .jpg, .jpeg or .png"))
+    given = {"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov, "roll": roll,
+             "width": width, "height": height, "datetime": datetime, "quality": quality,
+             "highlight": highlight, "legend": legend, "format": formats[suffix]}
+    if poi is not None:
+        from app.api.landscapes import _poi
+        given["poi"] = _poi(poi)
+    params = ViewParams.parse({k: v for k, v in given.items() if v is not None})
+    sp = load_spec(region, spec, seed, n)
+    if scenario not in sp.scenarios:
+        from engine.errors import NotFoundError
+        raise NotFoundError(f"--scenario: {scenario!r} is not in the spec; it has {', '.join(sp.scenarios)}")
+    data = render_view(make(sp), scenario, params)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(out, data)
+    typer.echo(f"wrote {out} ({params.width} x {params.height}, {params.style}, {scenario})")
+
+
+@app.command()
 def serve(
     host: Optional[str] = typer.Option(None, "--host", help="address to bind (default SIAT_HOST or 127.0.0.1)"),
     port: Optional[int] = typer.Option(None, "--port", help="port (default SIAT_PORT or 8000)"),

@@ -128,3 +128,29 @@ def test_external_grid_errors(tmp_path):
     r = run("generate", "--spec", str(tmp_path / "s.json"), "--landuse", str(tmp_path / "lu.asc"),
             "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and "baseline" in r.stderr and "42" in r.stderr
+
+
+@pytest.mark.parametrize("style, suffix", [("realistic", "jpg"), ("schematic", "png")])
+def test_render_writes_a_view(tmp_path, style, suffix):
+    from PIL import Image
+    out = tmp_path / f"view.{suffix}"
+    r = run("render", "--region", "MT00", "--scenario", "CAP209", "--style", style, "--yaw", "120",
+            "--width", "320", "--height", "240", "--highlight", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    img = Image.open(out)
+    assert img.size == (320, 240) and img.format == ("JPEG" if suffix == "jpg" else "PNG")
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--region", "DE14", "--scenario", "CAP999"], "--scenario"),
+    (["--region", "DE14", "--pitch", "95"], "pitch"),
+    (["--region", "DE14", "--width", "99999"], "width"),
+])
+def test_render_errors(tmp_path, args, words):
+    r = run("render", *args, "--out", str(tmp_path / "v.jpg"))
+    assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr
+
+
+def test_render_refuses_unknown_format(tmp_path):
+    r = run("render", "--region", "DE14", "--out", str(tmp_path / "v.gif"))
+    assert r.returncode == 2 and "--out" in r.stderr
