@@ -51,9 +51,19 @@ def draw_legend(img: Image.Image, entries: list[LegendEntry]) -> None:
         draw.text((x0 + 2 * pad + swatch, y + swatch / 2), e.label, fill=(20, 20, 20, 255), font=font, anchor="lm")
 
 
+def _image(pixels: np.ndarray) -> Image.Image:
+    """An image of (h, w, 3) uint8 pixels; read-back pixels (a bottom-up buffer seen top row
+    first) are wrapped without a copy."""
+    h, w = pixels.shape[:2]
+    bottom_up = pixels[::-1]
+    if bottom_up.flags.c_contiguous:
+        return Image.frombuffer("RGB", (w, h), bottom_up, "raw", "RGB", 0, -1)
+    return Image.fromarray(np.ascontiguousarray(pixels), "RGB")
+
+
 def encode(pixels: np.ndarray, fmt: str, quality: int, legend: list[LegendEntry] | None = None) -> bytes:
     """(h, w, 3) uint8 -> JPEG or PNG bytes."""
-    img = Image.fromarray(np.ascontiguousarray(pixels), "RGB")
+    img = _image(pixels)
     if legend:
         draw_legend(img, legend)
     out = io.BytesIO()
