@@ -12,8 +12,9 @@ Conventions (deegree3 WPVS ``GetView``; the OGC WTS 0.3.2 draft differs where no
   observer stands ``distance`` metres from the POI on the opposite side. Any value, taken
   modulo 360.
 * ``pitch``: degrees, -90..90; **positive puts the observer above the POI, looking down**
-  (deegree3; 90 is straight down, with north up in the image at yaw 0). WTS 0.3.2 measures
-  the line of sight instead, negative when looking down; we follow deegree3.
+  (deegree3's ViewFrustum: eye height = sin(pitch) * distance; 90 is straight down, with north
+  up in the image at yaw 0). Viewers that tilt the line of sight count looking down as
+  negative; we follow deegree3. Default 20: the horizon and some sky in view.
 * ``distance``: metres from observer to POI, > 0. Default: near enough that the landscape fills
   the bottom of the image (or, looking steeply down, all of it in view).
 * ``aov``: the **full vertical angle of view**, degrees, 0 < aov < 180 (deegree3 passes it
@@ -24,6 +25,10 @@ Conventions (deegree3 WPVS ``GetView``; the OGC WTS 0.3.2 draft differs where no
 * ``datetime``: ISO 8601. With a UTC offset (or ``Z``) it is that instant; without one it is
   local mean solar time at the landscape's longitude (12:00 = the sun near the south).
   The sun is placed for the landscape's lat/lon; below the horizon the view is lit as dusk.
+  Default 2025-06-21T15:00 (deegree3's default is an equinox noon, which lights the usual
+  northward view from behind and flattens the relief).
+* ``background``: a hex colour replacing the sky (and what haze fades to); default the style's
+  sky (blue in the realistic style, bare paper in the schematic one).
 """
 from __future__ import annotations
 
@@ -111,6 +116,13 @@ class ViewParams(BaseModel):
         parse_datetime(v)
         return v
 
+    def __init__(self, **data: Any):
+        """As pydantic's, but bad values raise InputError naming each field."""
+        try:
+            super().__init__(**data)
+        except ValidationError as e:
+            raise _input_error(e) from None
+
     @classmethod
     def parse(cls, data: Any) -> "ViewParams":
         """Validate a mapping (or pass a ViewParams through); InputError names each field."""
@@ -119,8 +131,12 @@ class ViewParams(BaseModel):
         try:
             return cls.model_validate(data)
         except ValidationError as e:
-            raise InputError([(".".join(str(p) for p in err["loc"]) or "params",
-                               err["msg"].removeprefix("Value error, ")) for err in e.errors()]) from None
+            raise _input_error(e) from None
+
+
+def _input_error(e: ValidationError) -> InputError:
+    return InputError([(".".join(str(p) for p in err["loc"]) or "params", err["msg"].removeprefix("Value error, "))
+                       for err in e.errors()])
 
 
 def parse_hex_colour(text: str) -> tuple[float, float, float]:

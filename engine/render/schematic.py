@@ -17,9 +17,9 @@ from .camera import Camera
 from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, view_block
 
 #: Fewer, larger symbols than the realistic style: an illustration does not count trees.
-THIN_PX = 9.0
+THIN_PX = 11.0
 #: The cover thinned sprites keep: the ground beneath is painted like a canopy.
-DENSITY = 0.4
+DENSITY = 0.35
 SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SHAPE_BUILDING",
                 "block": "SHAPE_BUILDING"}
 

@@ -231,6 +231,12 @@ def test_bad_params_name_the_field(field, value):
     assert e.value.field.split(".")[0] == field, e.value.problems
 
 
+def test_constructing_bad_params_is_an_input_error_too():
+    with pytest.raises(InputError) as e:
+        ViewParams(width=5000)
+    assert e.value.field == "width"
+
+
 def test_poi_outside_the_landscape(landscape):
     with pytest.raises(InputError) as e:
         render_view(landscape, "baseline", {"poi": {"x": -10, "y": 5}})
