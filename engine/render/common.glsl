@@ -93,15 +93,21 @@ vec3 haze_colour(vec3 dir) {
     return mix(u_horizon.rgb + u_sun_rgb.rgb * 0.12 * s2 * s2 * s2, u_background.rgb, u_forward.w);
 }
 
+// 1 where the sun reaches the ground at p, 0 in the shadow of terrain, forest or houses
+uniform sampler2D u_shadow;
+float sunlit_at(vec2 p) {
+    return textureLod(u_shadow, vec2(p.x / (u_grid.y * u_grid.z), 1.0 - p.y / (u_grid.x * u_grid.z)), 0.0).r;
+}
+
 float haze_amount(float dist, float height_above_eye) {
     // thinner air higher up; a little haze even close by for depth
     float density = 1.0 / u_horizon.w;
     return 1.0 - exp(-dist * density * exp(-max(height_above_eye, -400.0) / 2500.0));
 }
 
-// sun + sky light on a surface with normal n (world)
-vec3 light(vec3 n, float occlusion) {
-    float diff = max(dot(n, u_sun.xyz), 0.0) * u_sun.w;
+// sun + sky light on a surface with normal n (world); sunlit 0 in shadow .. 1
+vec3 light(vec3 n, float occlusion, float sunlit) {
+    float diff = max(dot(n, u_sun.xyz), 0.0) * u_sun.w * sunlit;
     vec3 sky = mix(u_horizon.rgb, u_zenith.rgb, 0.5) * (0.55 + 0.45 * n.z);
     return u_sun_rgb.rgb * diff + sky * u_sun_rgb.w * occlusion;
 }

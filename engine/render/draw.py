@@ -19,7 +19,7 @@ import numpy as np
 
 from ..landuse import CHANGED_RGB
 from .camera import MIN_SUN_ELEVATION, Camera, sun_position, sun_vector
-from .scene import GROUPS, LODS, SceneData, TerrainMesh
+from .scene import GROUPS, LODS, SceneData, TerrainMesh, sun_shadows
 
 #: Projected size (px) from which an instance tile is drawn as meshes rather than sprites.
 MESH_FROM_PX = {"conifer": 26.0, "broadleaf": 26.0, "house": 9.0, "block": 9.0}
@@ -50,7 +50,9 @@ def shader_source(name: str, defines: tuple[str, ...] = ()) -> str:
 
 
 #: The texture unit of each sampler, the same in every program.
-TEXTURE_UNITS = {"u_heights": 0, "u_cells": 1, "u_normals": 2, "u_colour": 3, "u_aux": 4}
+TEXTURE_UNITS = {"u_heights": 0, "u_cells": 1, "u_normals": 2, "u_colour": 3, "u_aux": 4, "u_shadow": 5}
+#: Shadow maps (one per sun direction) kept per scene.
+SHADOW_CACHE = 4
 
 
 def program(ctx, vertex: str, fragment: str, defines: tuple[str, ...] = ()):
@@ -430,6 +432,7 @@ class StagedScene:
         self.mesh = terrain_mesh(data.rows, data.cols, data.cellsize)
         self.chunk_boxes, self.chunk_variants = chunk_boxes(data, self.mesh)
         self.vaos: dict[tuple, object] = {}
+        self.shadows: dict[tuple, object] = {}
 
     def terrain_vao(self, prog):
         key = ("terrain", id(prog))
@@ -437,6 +440,21 @@ class StagedScene:
             ibo = self.stage.terrain_index_buffer(self.mesh, (self.data.rows, self.data.cols))
             self.vaos[key] = self.stage.ctx.vertex_array(prog, [], index_buffer=ibo, index_element_size=4)
         return self.vaos[key]
+
+    def shadow_texture(self, sun: np.ndarray):
+        """The scene's shadow map for this sun (computed once per direction, a few kept)."""
+        import moderngl
+        key = tuple(np.round(sun, 3))
+        if key in self.shadows:
+            self.shadows[key] = self.shadows.pop(key)
+            return self.shadows[key]
+        tex = self.stage.ctx.texture((self.data.cols, self.data.rows), 1, sun_shadows(self.data, sun).tobytes())
+        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        tex.repeat_x = tex.repeat_y = False
+        self.shadows[key] = tex
+        while len(self.shadows) > SHADOW_CACHE:
+            self.shadows.pop(next(iter(self.shadows))).release()
+        return tex
 
     def apron_vao(self, prog):
         key = ("apron", id(prog))
@@ -464,6 +482,6 @@ class StagedScene:
         return self.vaos[key]
 
     def release(self):
-        for vao in self.vaos.values():
-            vao.release()
+        for obj in [*self.vaos.values(), *self.shadows.values()]:
+            obj.release()
         self.gpu.release()

@@ -21,6 +21,7 @@ flat out float v_kind;
 out float v_part;
 out float v_up;        // 0 at the foot .. 1 at the top (crown shading)
 out vec4 v_haze;
+out float v_sunlit;      // 0 in a cast shadow
 out float v_pixels;     // the object's size on screen
 
 void main() {
@@ -50,6 +51,7 @@ void main() {
     v_part = m_part;
     v_up = m_pos.z;
     vec3 d = world - u_eye.xyz;
+    v_sunlit = sunlit_at(world.xy);
     v_haze = vec4(haze_colour(d / length(d)), haze_amount(length(d), world.z - u_eye.z));
     gl_Position = u_vp * vec4(world, 1.0);
     v_pixels = (h + r) * u_eye.w / max(gl_Position.w, 1e-3);

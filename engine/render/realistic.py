@@ -48,6 +48,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     staged.gpu.heights.use(0)
     staged.gpu.cells.use(1)
     staged.gpu.normals.use(2)
+    staged.shadow_texture(light.sun).use(5)
 
     mesh_prog = stage.program("instance.vert.glsl", "realistic_instance.frag.glsl")
     for g, name in enumerate(GROUPS):

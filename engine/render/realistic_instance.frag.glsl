@@ -10,6 +10,7 @@ flat in float v_kind;
 in float v_part;
 in float v_up;
 in vec4 v_haze;
+in float v_sunlit;
 out vec4 f_colour;
 
 void main() {
@@ -35,6 +36,6 @@ void main() {
         col = mix(col, vec3(0.20, 0.22, 0.26), win * 0.8);
     }
     if (u_right.w > 0.5 && v_look.y > 0.5) col = u_changed.rgb;
-    col *= light(n, occlusion);
+    col *= light(n, occlusion, v_sunlit);
     f_colour = vec4(mix(col, v_haze.rgb, v_haze.a), 1.0);
 }

@@ -11,6 +11,7 @@ in vec3 v_size;
 flat in vec4 v_look;
 flat in float v_kind;
 in vec4 v_haze;
+in float v_sunlit;
 out vec4 f_colour;
 
 void main() {
@@ -59,6 +60,6 @@ void main() {
     }
 #endif
     if (u_right.w > 0.5 && v_look.y > 0.5) col = u_changed.rgb;
-    col *= light(n, occlusion);
+    col *= light(n, occlusion, v_sunlit);
     f_colour = vec4(mix(col, v_haze.rgb, v_haze.a), 1.0);
 }

@@ -104,7 +104,7 @@ void main() {
 
     if (v_world.z < v_ground - 1.0) col = vec3(0.36, 0.30, 0.24);   // the landscape's cut edge
     col = mark ? u_changed.rgb : col;
-    col *= light(n, lu == 5u ? 0.75 : 1.0);   // forest ground: a canopy, where sprites thin out
+    col *= light(n, lu == 5u ? 0.75 : 1.0, sunlit_at(p));   // forest ground: a canopy, where sprites thin out
 #ifdef TERRAIN_WATER
     col = mix(col, lake, mark ? 0.0 : wet);
 #endif

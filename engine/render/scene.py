@@ -278,6 +278,53 @@ def terrain_mesh(rows: int, cols: int, cellsize: float) -> TerrainMesh:
                        np.array(boxes, np.float32), np.array(cells, np.int64))
 
 
+#: Height (m) of what stands on a cell, for the shadows it casts: canopies, roofs.
+CANOPY_M = {LU["forest"]: 18.0, LU["semi_natural_vegetation"]: 5.0, LU["artificial_surfaces"]: 6.0,
+            LU["permanent_crops"]: 3.0, LU["shrubs_herbaceous"]: 1.0}
+SHADOW_REACH_CELLS = 120
+
+
+@njit(cache=True)
+def _shadow_kernel(ground, canopy, sx, sy, rise, reach):
+    """1 where a cell's top sees the sun, 0 where terrain or a canopy towards the sun hides it;
+    (sx, sy) cells east and north per step, ``rise`` metres up per step."""
+    rows, cols = ground.shape
+    top = ground + canopy
+    highest = top.max()
+    out = np.ones((rows, cols), np.uint8)
+    for r in range(rows):
+        for c in range(cols):
+            z = top[r, c] + 0.5 - 0.5 * rise    # the ray as it reaches the near edge of each cell
+            for k in range(1, reach):
+                z += rise
+                if z > highest:
+                    break
+                cc = int(round(c + sx * k))
+                rr = int(round(r - sy * k))
+                if cc < 0 or rr < 0 or cc >= cols or rr >= rows:
+                    break
+                if top[rr, cc] > z:
+                    out[r, c] = 0
+                    break
+    return out
+
+
+def sun_shadows(data: "SceneData", sun: np.ndarray) -> np.ndarray:
+    """uint8 (rows, cols), 255 where sunlit: shadows cast by the terrain and by what stands on
+    it (forest canopies, houses), marched one cell at a time along the larger of the sun's
+    east and north components."""
+    along = max(abs(float(sun[0])), abs(float(sun[1])))
+    if along < 1e-6:            # the sun overhead
+        return np.full((data.rows, data.cols), 255, np.uint8)
+    canopy = np.zeros(256, np.float32)
+    for code, metres in CANOPY_M.items():
+        canopy[code] = metres
+    rise = data.cellsize * float(sun[2]) / along      # metres the ray climbs per step
+    lit = _shadow_kernel(data.heights, canopy[data.landuse], float(sun[0]) / along, float(sun[1]) / along,
+                         rise, SHADOW_REACH_CELLS)
+    return lit * np.uint8(255)
+
+
 #: Distances (m) of the apron's rings beyond the landscape's edge.
 APRON_RINGS = (0.0, 400.0, 1600.0, 6000.0, 25000.0, 90000.0)
 

@@ -68,6 +68,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     ctx.depth_func = "<="
     staged.gpu.cells.use(1)
     staged.gpu.normals.use(2)
+    staged.shadow_texture(light.sun).use(5)
 
     mesh_prog = stage.program("instance.vert.glsl", "schematic_instance.frag.glsl")
     for g, name in enumerate(GROUPS):

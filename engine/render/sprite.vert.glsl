@@ -17,6 +17,7 @@ out vec3 v_size;         // half length, half width (sprite units), view elevati
 flat out vec4 v_look;
 flat out float v_kind;
 out vec4 v_haze;
+out float v_sunlit;      // 0 in a cast shadow
 out float v_pixels;     // sprite size
 
 void main() {
@@ -39,6 +40,7 @@ void main() {
         along *= grow; across *= grow; size = max(along, across) * 1.08 + 1.0;
     }
     vec3 dir = normalize(centre - u_eye.xyz);
+    v_sunlit = sunlit_at(centre.xy);
     v_haze = vec4(haze_colour(dir), haze_amount(length(centre - u_eye.xyz), centre.z - u_eye.z));
     v_axis = along > 1e-3 ? axis / length(axis) : vec2(0.0, 1.0);
     v_size = vec3(along / size, across / size, clamp(-dir.z, 0.0, 1.0));

@@ -6,6 +6,7 @@ checked.
 """
 from __future__ import annotations
 
+import dataclasses
 import io
 import os
 import subprocess
@@ -19,6 +20,8 @@ from PIL import Image
 from engine.errors import InputError, NotFoundError
 from engine.landuse import CHANGED_RGB, CODES
 from engine.render import RENDERER_VERSION, ViewParams, camera_for, render_pixels, render_view
+from engine.render.camera import sun_position, sun_vector
+from engine.render.scene import build_scene, sun_shadows
 from engine.render.schematic import LEGEND_RGB
 
 from render_landscapes import BLOCKS, N, POLICY_CHANGES
@@ -317,3 +320,24 @@ def test_presets_highlight_only_changes(preset):
         for dc in (-1, 0, 1):
             near |= np.roll(np.roll(changed, dr, 0), dc, 1)
     assert differs.any() and np.where(r >= 0, near[r, c], False)[differs].mean() > 0.97
+
+
+def test_sun_position_is_where_the_sun_is():
+    az, el = sun_position("2025-03-20T12:00:00", 48.0, 9.0)        # equinox, local solar noon
+    assert abs(el - 42.0) < 1.5 and abs(az - 180.0) < 3.0
+    az, el = sun_position("2025-06-21T12:00:00+00:00", 51.5, 0.0)  # London, midsummer noon UTC
+    assert abs(el - 62.0) < 1.0 and abs(az - 180.0) < 3.0
+    az, el = sun_position("2025-06-21T18:00:00", 48.0, 9.0)
+    assert 270 < az < 300 and 5 < el < 25                             # evening: west, low
+
+
+def test_forest_casts_a_shadow_away_from_a_low_sun(landscape):
+    data = build_scene(landscape, "baseline")
+    rows, cols = data.rows, data.cols
+    flat = dataclasses.replace(data, heights=np.full((rows, cols), 400.0, np.float32),
+                               landuse=np.full((rows, cols), CODES["pastures"], np.uint8))
+    flat.landuse[60:70, 60:70] = CODES["forest"]
+    low_west = sun_vector(270.0, 10.0)      # 18 m of canopy cast ~100 m = 5 cells eastwards
+    lit = sun_shadows(flat, low_west)
+    assert (lit[60:70, 71:74] == 0).all() and (lit[60:70, 78:] == 255).all() and (lit[60:70, :59] == 255).all()
+    assert (sun_shadows(flat, sun_vector(270.0, 80.0))[:, 71:] == 255).all()
