@@ -29,10 +29,6 @@ float hash2(ivec2 p) {
     return float(hash_u(uint(p.x) * 1597334677u ^ hash_u(uint(p.y) + 0x9e3779b9u)) >> 8) / 16777216.0;
 }
 
-float hash3(ivec2 p, int salt) {
-    return hash2(p + ivec2(salt * 7919, salt * 104729));
-}
-
 // value noise in [0, 1]
 float vnoise(vec2 p) {
     vec2 i = floor(p), f = fract(p);
