@@ -62,6 +62,8 @@ def warm(store: LandscapeStore) -> None:
 
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
+    if not logging.getLogger().handlers:  # a worker `siat serve --workers N` spawned: log as its parent
+        configure(settings.log_json, settings.log_level)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
