@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Optional
@@ -104,6 +105,9 @@ def serve(
     configure(settings.log_json, settings.log_level)
     url = f"http://{settings.host}:{settings.port}"
     typer.echo(f"siat: serving on {url}  (API {url}/docs, WSDL {url}/soap?wsdl)", err=True)
+    # After a graceful shutdown uvicorn re-raises the SIGTERM it handled, and the process would
+    # end as killed by it (143); a stop that let in-flight requests finish is status 0.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     uvicorn.run("app.main:create_app", factory=True, host=settings.host, port=settings.port,
                 workers=workers, log_config=None, access_log=False, timeout_graceful_shutdown=30)
 
