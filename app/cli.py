@@ -10,7 +10,7 @@ from typing import Optional
 
 import typer
 
-from engine.errors import EngineError, SpecError
+from engine.errors import EngineError, InputError, SpecError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="SIAT landscape generator (3DLG), perspective views and web service.")
@@ -110,6 +110,166 @@ def serve(
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     uvicorn.run("app.main:create_app", factory=True, host=settings.host, port=settings.port,
                 workers=workers, log_config=None, access_log=False, timeout_graceful_shutdown=30)
+
+
+#: The two sizes the SIAT Flex client asks for: its main view (the WPVS default) and the
+#: half-size view of its side-by-side comparison of scenarios.
+WARM_SIZES = "1024x768,512x384"
+#: The standard viewpoints: looking north, east, south and west at the landscape's centre,
+#: at the default pitch and distance.
+WARM_YAWS = "0,90,180,270"
+
+
+@app.command()
+def warm(
+    regions: Optional[str] = typer.Option(None, "--regions", help="comma-separated presets (default: all)"),
+    scenarios: Optional[str] = typer.Option(None, "--scenarios",
+                                            help="comma-separated scenarios (default: each region's all)"),
+    styles: str = typer.Option("realistic,schematic", "--styles", help="comma-separated render styles"),
+    yaws: str = typer.Option(WARM_YAWS, "--yaws", help="viewpoints: degrees clockwise from north"),
+    sizes: str = typer.Option(WARM_SIZES, "--sizes", help="comma-separated WIDTHxHEIGHT"),
+    processes: int = typer.Option(1, "--processes", min=1, max=64,
+                                  help="processes rendering a slice each (they share the cache)"),
+):
+    """Pre-render the views SIAT shows into the configured cache (SIAT_CACHE_DIR, SIAT_REDIS_URL):
+    each preset x scenario x style x viewpoint x size, as JPEG. Views already cached are skipped."""
+    import multiprocessing
+    import queue
+    import time
+    settings = _warm_settings()
+    from app.logs import configure
+    configure(settings.log_json, settings.log_level)
+    jobs = _warm_jobs(regions, scenarios, styles, yaws, sizes, settings)
+    if not settings.redis_url and not (settings.cache_disk_mb and settings.cache_dir):
+        raise InputError(("SIAT_CACHE_DISK_MB", "the cache has no disk or Redis layer: warmed views "
+                                                "would be gone when this command ends"))
+    start, counts = time.perf_counter(), {"rendered": 0, "cached": 0}
+    processes = min(processes, len(jobs))
+    with typer.progressbar(length=len(jobs), label="warming", file=sys.stderr) as bar:
+        def done(hit: bool) -> None:
+            counts["cached" if hit else "rendered"] += 1
+            bar.update(1)
+
+        if processes == 1:
+            _warm_slice(jobs, done)
+        else:  # spawned, not forked: each child starts its own EGL context and render thread
+            ctx = multiprocessing.get_context("spawn")
+            results = ctx.Queue()
+            step = -(-len(jobs) // processes)  # contiguous slices: each landscape in few processes
+            children = [ctx.Process(target=_warm_child, args=(jobs[i:i + step], results), daemon=True)
+                        for i in range(0, len(jobs), step)]
+            for child in children:
+                child.start()
+            running = len(children)
+            try:
+                while running:
+                    try:
+                        kind, value = results.get(timeout=1.0)
+                    except queue.Empty:
+                        if all(c.exitcode is not None for c in children) and results.empty():
+                            raise EngineError("a warm-up process ended without finishing its views") from None
+                        continue
+                    if kind == "view":
+                        done(value)
+                    elif kind == "error":
+                        raise EngineError(value)
+                    else:
+                        running -= 1
+            finally:
+                for child in children:
+                    if child.is_alive():
+                        child.terminate()
+                    child.join()
+    typer.echo(f"warm: {len(jobs)} views ({counts['rendered']} rendered, {counts['cached']} already cached) "
+               f"in {time.perf_counter() - start:.1f} s, {processes} process{'es' if processes > 1 else ''}")
+
+
+def _warm_settings():
+    """Settings from SIAT_*; a bad value is a clear error naming the variable, not a traceback."""
+    from pydantic import ValidationError
+    from app.settings import Settings
+    try:
+        return Settings()
+    except ValidationError as e:
+        raise InputError([("SIAT_" + "_".join(map(str, err["loc"])).upper(), err["msg"])
+                          for err in e.errors()]) from None
+
+
+def _warm_jobs(regions, scenarios, styles, yaws, sizes, settings) -> list[tuple[str, str, dict]]:
+    """(region, scenario, view params) of every view to warm, in region order; each checked."""
+    from engine.render import ViewParams
+    from engine.spec import presets
+    known = presets()
+    codes = _names(regions, "--regions") if regions else list(known)
+    unknown = [c for c in codes if c not in known]
+    if unknown:
+        raise InputError(("--regions", f"no preset {', '.join(unknown)}; presets are {', '.join(known)}"))
+    wanted = _names(scenarios, "--scenarios") if scenarios else None
+    have = {sc for c in codes for sc in known[c]["scenarios"]}
+    if wanted and set(wanted) - have:
+        raise InputError(("--scenarios", f"no scenario {', '.join(sorted(set(wanted) - have))} in "
+                                         f"{', '.join(codes)}; they have {', '.join(sorted(have))}"))
+    style_list = _names(styles, "--styles")
+    try:
+        yaw_list = [float(y) for y in _names(yaws, "--yaws")]
+    except ValueError:
+        raise InputError(("--yaws", f"not a comma-separated list of degrees: {yaws!r}")) from None
+    size_list = []
+    for text in _names(sizes, "--sizes"):
+        w, x, h = text.lower().partition("x")
+        if not (x and w.isdigit() and h.isdigit()):
+            raise InputError(("--sizes", f"{text!r} is not WIDTHxHEIGHT, e.g. 1024x768"))
+        if max(int(w), int(h)) > settings.max_size:
+            raise InputError(("--sizes", f"{text}: the service serves at most {settings.max_size} px "
+                                         "(SIAT_MAX_SIZE)"))
+        size_list.append((int(w), int(h)))
+    views = [{"style": st, "yaw": y, "width": w, "height": h}
+             for st in style_list for y in yaw_list for w, h in size_list]
+    options = {"style": "--styles", "yaw": "--yaws", "width": "--sizes", "height": "--sizes"}
+    for v in views:  # a bad style or size is an InputError naming the option, before any work
+        try:
+            ViewParams.parse(v)
+        except InputError as e:
+            raise InputError([(f"{options.get(f, f)} ({f})", r) for f, r in e.problems]) from None
+    return [(c, sc, v) for c in codes for sc in known[c]["scenarios"] if wanted is None or sc in wanted
+            for v in views]
+
+
+def _names(text: str, option: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise InputError((option, "give at least one, comma-separated"))
+    return names
+
+
+def _warm_slice(jobs, done) -> None:
+    """Render what is missing of `jobs` into the configured cache; done(hit) after each view.
+    The cache's single flight (and Redis lock) keeps a view from being rendered twice at once."""
+    from app.main import build_store
+    from engine.render import ViewParams, render_view
+    store = build_store(_warm_settings())
+    try:
+        for ident, scenario, given in jobs:
+            params = ViewParams.parse({**given, "format": "jpeg"})
+            key = store.view_key(ident, scenario, params)
+            _, hit = store.cache.get_or_create(  # no render timeout: a batch job waits
+                key, lambda: render_view(store.landscape(ident), scenario, params))
+            done(hit)
+    finally:
+        store.close()
+
+
+def _warm_child(jobs, results) -> None:
+    """One process of `siat warm --processes N`: its slice, each view reported to the parent."""
+    try:
+        from app.logs import configure
+        settings = _warm_settings()
+        configure(settings.log_json, settings.log_level)
+        _warm_slice(jobs, lambda hit: results.put(("view", hit)))
+    except Exception as e:  # noqa: BLE001 - the parent reports it and exits 2
+        results.put(("error", str(e) if isinstance(e, EngineError) else f"{type(e).__name__}: {e}"))
+    else:
+        results.put(("end", None))
 
 
 def _seed_list(text: str) -> list[int]:
