@@ -1,0 +1,53 @@
+# syntax=docker/dockerfile:1
+# The SIAT landscapes service. Build from the repository root:
+#   docker build -f docker/Dockerfile -t siat-landscapes .
+# Run: docker compose -f docker/compose.yaml up (README.md, "Operations").
+
+# --- build: the project and its dependencies into a virtualenv (all of them ship wheels for
+# CPython 3.11 on Linux, so no compiler is needed; the stage keeps pip and its caches out).
+FROM python:3.11-slim AS build
+ENV PIP_NO_CACHE_DIR=1 PIP_DISABLE_PIP_VERSION_CHECK=1
+RUN python -m venv /opt/venv
+WORKDIR /src
+COPY pyproject.toml README.md ./
+COPY engine engine
+COPY app app
+RUN /opt/venv/bin/pip install --no-compile . \
+ && /opt/venv/bin/python -m compileall -q /opt/venv/lib
+
+# --- runtime: python:3.11-slim (spyne 2.14 imports on 3.11 only), Mesa's EGL and its llvmpipe
+# driver for headless OpenGL on the CPU (on an NVIDIA GPU the container toolkit adds its own
+# EGL: docker/compose.gpu.yaml), libgomp1 for numba's threading layer.
+FROM python:3.11-slim
+# Debian's security updates keep moving these within bookworm; pinning exact versions would
+# break the build at each one, so they are taken at their current bookworm version.
+# hadolint ignore=DL3008
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends libegl1 libgl1-mesa-dri libgomp1 \
+ && rm -rf /var/lib/apt/lists/*
+RUN useradd --system --uid 10001 --user-group --create-home --home-dir /home/siat siat \
+ && install -d -o siat -g siat /var/cache/siat /var/cache/numba
+COPY --from=build /opt/venv /opt/venv
+COPY docker/entrypoint.sh /usr/local/bin/siat-entrypoint
+# SIAT_* are the service's settings (README.md, "Operations"); SIAT_WORKERS is the number of
+# uvicorn worker processes of `siat serve`. Each worker builds its own caches and starts its
+# own render thread and EGL context in the application's lifespan, after it has been spawned.
+ENV PATH=/opt/venv/bin:$PATH \
+    PYTHONUNBUFFERED=1 \
+    NUMBA_CACHE_DIR=/var/cache/numba \
+    SIAT_HOST=0.0.0.0 \
+    SIAT_PORT=8000 \
+    SIAT_WORKERS=2 \
+    SIAT_CACHE_DIR=/var/cache/siat
+USER 10001:10001
+WORKDIR /home/siat
+# Compile the numba kernels now, into NUMBA_CACHE_DIR (writable by siat: a host with another CPU
+# recompiles there once), by warming a tiny view set into a throw-away cache: the first request
+# of a new container pays neither the compilation nor a missing EGL, which the build would show.
+RUN SIAT_CACHE_DIR=/tmp/siat-build siat warm --regions MT00 --yaws 0 --sizes 64x48 \
+ && rm -rf /tmp/siat-build
+EXPOSE 8000
+# /healthz answers while renders run; `docker compose` and orchestrators restart on failure.
+HEALTHCHECK --interval=15s --timeout=5s --start-period=60s --retries=3 CMD ["siat-entrypoint", "healthcheck"]
+ENTRYPOINT ["siat-entrypoint"]
+CMD ["serve"]
