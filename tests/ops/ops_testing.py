@@ -89,8 +89,14 @@ class App:
         self.proc: subprocess.Popen | None = None
 
     def start(self, timeout: float = 90) -> "App":
+        return self.launch().ready(timeout)
+
+    def launch(self) -> "App":
         self.proc = subprocess.Popen(self.args, cwd=ROOT, env=self.env, stdout=self.log.open("ab"),
                                      stderr=subprocess.STDOUT)
+        return self
+
+    def ready(self, timeout: float = 90) -> "App":
         wait_for(lambda: httpx.get(f"{self.url}/readyz", timeout=2).status_code == 200, timeout,
                  f"siat serve on {self.port}", self.proc, self.log)
         return self
