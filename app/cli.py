@@ -90,17 +90,16 @@ def generate(
 def serve(
     host: Optional[str] = typer.Option(None, "--host", help="address to bind (default SIAT_HOST or 127.0.0.1)"),
     port: Optional[int] = typer.Option(None, "--port", help="port (default SIAT_PORT or 8000)"),
-    workers: int = typer.Option(int(os.environ.get("SIAT_WORKERS", "1")), "--workers",
+    workers: int = typer.Option(1, "--workers", envvar="SIAT_WORKERS", min=1,
                                 help="worker processes (default SIAT_WORKERS or 1)"),
 ):
     """Run the web service: REST (/api/v1), OGC WPVS (/wpvs), SOAP (/soap?wsdl), /metrics."""
     import uvicorn
-    from app.settings import Settings
     if host is not None:
         os.environ["SIAT_HOST"] = host
     if port is not None:
         os.environ["SIAT_PORT"] = str(port)
-    settings = Settings()
+    settings = _env_settings()
     from app.logs import configure
     configure(settings.log_json, settings.log_level)
     url = f"http://{settings.host}:{settings.port}"
@@ -136,7 +135,7 @@ def warm(
     import multiprocessing
     import queue
     import time
-    settings = _warm_settings()
+    settings = _env_settings()
     from app.logs import configure
     configure(settings.log_json, settings.log_level)
     jobs = _warm_jobs(regions, scenarios, styles, yaws, sizes, settings)
@@ -184,7 +183,7 @@ def warm(
                f"in {time.perf_counter() - start:.1f} s, {processes} process{'es' if processes > 1 else ''}")
 
 
-def _warm_settings():
+def _env_settings():
     """Settings from SIAT_*; a bad value is a clear error naming the variable, not a traceback."""
     from pydantic import ValidationError
     from app.settings import Settings
@@ -247,7 +246,7 @@ def _warm_slice(jobs, done) -> None:
     The cache's single flight (and Redis lock) keeps a view from being rendered twice at once."""
     from app.main import build_store
     from engine.render import ViewParams, render_view
-    store = build_store(_warm_settings())
+    store = build_store(_env_settings())
     try:
         for ident, scenario, given in jobs:
             params = ViewParams.parse({**given, "format": "jpeg"})
@@ -263,7 +262,7 @@ def _warm_child(jobs, results) -> None:
     """One process of `siat warm --processes N`: its slice, each view reported to the parent."""
     try:
         from app.logs import configure
-        settings = _warm_settings()
+        settings = _env_settings()
         configure(settings.log_json, settings.log_level)
         _warm_slice(jobs, lambda hit: results.put(("view", hit)))
     except Exception as e:  # noqa: BLE001 - the parent reports it and exits 2

@@ -1,14 +1,15 @@
 """What the people who run the service rely on, end to end through a real server: a request id
 in every response and log line, metrics per worker, and a graceful stop on SIGTERM."""
-import json
+import os
 import re
+import subprocess
 import threading
 import time
 
 import httpx
 import pytest
 
-from ops_testing import App, cached_views, decodes
+from ops_testing import ROOT, SIAT, App, cached_views, decodes
 
 
 def big_spec(seed: int) -> dict:
@@ -120,3 +121,14 @@ def test_metrics_are_per_worker(tmp_path):
         if line.get("route") == "/api/v1/styles":
             logged[line["pid"]] += 1
     assert last == logged and sum(last.values()) == 40
+
+
+@pytest.mark.parametrize("env, words", [
+    ({"SIAT_PORT": "eighty"}, "error: SIAT_PORT: Input should be a valid integer"),
+    ({"SIAT_RENDER_TIMEOUT_S": "0"}, "error: SIAT_RENDER_TIMEOUT_S: Input should be greater than 0"),
+    ({"SIAT_WORKERS": "two"}, "Invalid value for '--workers' (env var: 'SIAT_WORKERS')"),
+])
+def test_a_bad_setting_stops_serve_with_one_clear_error(tmp_path, env, words):
+    r = subprocess.run([*SIAT, "serve"], cwd=ROOT, capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "SIAT_CACHE_DIR": str(tmp_path), **env})
+    assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr
