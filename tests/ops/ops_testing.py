@@ -183,3 +183,30 @@ def cached_views(cache_dir: Path, redis_url: str | None = None) -> dict[str, byt
             if not key.startswith("lock:"):
                 entries[f"redis:{key}"] = store.get(key)
     return entries
+
+
+#: Meanings of the settings whose Field has no description (app/settings.py).
+_MEANINGS = {"port": "port siat serve binds", "log_level": "debug, info, warning or error"}
+
+
+def settings_table() -> str:
+    """The README's settings table, made from app.settings.Settings (so it cannot drift from it),
+    plus SIAT_WORKERS, which `siat serve` reads. Print it: python tests/ops/ops_testing.py"""
+    from app.settings import Settings
+    rows = ["| variable | default | valid | meaning |", "|---|---|---|---|"]
+    for name, field in Settings.model_fields.items():
+        default = "none" if field.default is None else str(field.default).lower() if isinstance(
+            field.default, bool) else str(field.default)
+        bounds = []
+        for m in field.metadata:
+            for attr, sign in (("ge", ">="), ("gt", ">"), ("le", "<=")):
+                if getattr(m, attr, None) is not None:
+                    bounds.append(f"{sign} {getattr(m, attr)}")
+        meaning = field.description or _MEANINGS.get(name, "(no description in app/settings.py)")
+        rows.append(f"| `SIAT_{name.upper()}` | `{default}` | {', '.join(bounds)} | {meaning} |")
+    rows.append("| `SIAT_WORKERS` | `1` (image: `2`) | >= 1 | worker processes of `siat serve` (its `--workers`) |")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    print(settings_table())

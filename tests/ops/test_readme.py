@@ -1,0 +1,28 @@
+"""The README's Operations section tells the truth: its settings table is made from
+app/settings.py, and every SIAT_* name it mentions is a setting or a compose variable."""
+import re
+
+from app.settings import Settings
+from ops_testing import ROOT, settings_table
+
+README = (ROOT / "README.md").read_text()
+OPS = README[README.index("\n## Operations\n"):]
+
+
+def test_operations_is_the_last_section():
+    assert not re.search(r"^## ", OPS[len("\n## Operations\n"):], re.M)
+
+
+def test_settings_table_is_the_settings():
+    assert settings_table() in OPS, "regenerate it: python tests/ops/ops_testing.py"
+    for name in Settings.model_fields:
+        assert f"`SIAT_{name.upper()}`" in OPS
+
+
+def test_every_variable_named_exists():
+    compose = "".join((ROOT / "docker" / f).read_text() for f in ("compose.yaml", "compose.gpu.yaml"))
+    known = {f"SIAT_{n.upper()}" for n in Settings.model_fields} | set(re.findall(r"\$\{(SIAT_[A-Z_]+)", compose))
+    named = set(re.findall(r"\bSIAT_[A-Z_]+[A-Z]\b", OPS))
+    assert named - known - {"SIAT_WORKERS"} == set()
+    for path in re.findall(r"`(docker/[\w./-]+)`", OPS):
+        assert (ROOT / path).exists(), path
