@@ -143,7 +143,9 @@ def warm(
         raise InputError(("SIAT_CACHE_DISK_MB", "the cache has no disk or Redis layer: warmed views "
                                                 "would be gone when this command ends"))
     start, counts = time.perf_counter(), {"rendered": 0, "cached": 0}
-    processes = min(processes, len(jobs))
+    step = -(-len(jobs) // processes)  # contiguous slices: each landscape in few processes
+    slices = [jobs[i:i + step] for i in range(0, len(jobs), step)]
+    processes = len(slices)
     with typer.progressbar(length=len(jobs), label="warming", file=sys.stderr) as bar:
         def done(hit: bool) -> None:
             counts["cached" if hit else "rendered"] += 1
@@ -154,9 +156,7 @@ def warm(
         else:  # spawned, not forked: each child starts its own EGL context and render thread
             ctx = multiprocessing.get_context("spawn")
             results = ctx.Queue()
-            step = -(-len(jobs) // processes)  # contiguous slices: each landscape in few processes
-            children = [ctx.Process(target=_warm_child, args=(jobs[i:i + step], results), daemon=True)
-                        for i in range(0, len(jobs), step)]
+            children = [ctx.Process(target=_warm_child, args=(part, results), daemon=True) for part in slices]
             for child in children:
                 child.start()
             running = len(children)
