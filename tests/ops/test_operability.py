@@ -105,7 +105,7 @@ def test_metrics_are_per_worker(tmp_path):
         with httpx.Client(base_url=server.url, timeout=30, headers={"Connection": "close"}) as c:
             for _ in range(40):
                 assert c.get("/api/v1/styles").status_code == 200
-            for _ in range(30):  # new connections: both workers answer some
+            for _ in range(60):  # new connections: both workers answer some
                 scrapes.append(c.get("/metrics"))
     finally:
         assert server.stop() == 0
