@@ -53,7 +53,7 @@ def test_dockerfile_runtime():
     stages = re.findall(r"^FROM (\S+)", text, re.M)
     assert len(stages) == 2 and all(s.startswith("python:3.11-slim") for s in stages)  # multi-stage
     # the same system packages as scripts/bootstrap.sh (EGL, Mesa's llvmpipe, numba's libgomp)
-    boot = re.search(r"for p in ([^;]+); do have_pkg", (ROOT / "scripts/bootstrap.sh").read_text()).group(1).split()
+    boot = re.search(r"^pkgs=\(([^)]+)\)", (ROOT / "scripts/bootstrap.sh").read_text(), re.M).group(1).split()
     installed = re.search(r"apt-get install -y --no-install-recommends ([^\\\n]+)", text).group(1).split()
     assert set(installed) == set(boot) - {"ca-certificates"}
     user = re.findall(r"^USER (\S+)", text, re.M)
