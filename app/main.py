@@ -41,7 +41,8 @@ def build_store(settings: Settings, metrics: Metrics | None = None) -> Landscape
     mb = 1 << 20
     cache = build_cache(settings.cache_memory_mb * mb, str(cache_dir / "views"), settings.cache_disk_mb * mb,
                         settings.redis_url, redis_ttl_s=settings.redis_ttl_s,
-                        lock_ttl_s=settings.render_timeout_s * 2)
+                        # another replica's render lock: waited for no longer than a render may take
+                        lock_ttl_s=settings.render_timeout_s)
     specs = build_cache(16 * mb, str(cache_dir / "specs"), 256 * mb, settings.redis_url)
     return LandscapeStore(cache, specs, max_n=settings.max_n, memo_size=settings.landscapes_in_memory,
                           render_timeout_s=settings.render_timeout_s,
