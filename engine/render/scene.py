@@ -101,18 +101,24 @@ def uniform(seed: int, *keys: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _bilinear(grid, x, y, cellsize):
+def _bilinear1(grid, x, y, cellsize):
+    """Grid value at one (x, y) (float64), interpolated between cell centres."""
     rows, cols = grid.shape
+    fc = min(max(x / cellsize - 0.5, 0.0), cols - 1.0)
+    fr = min(max(rows - y / cellsize - 0.5, 0.0), rows - 1.0)
+    c0, r0 = min(int(fc), max(cols - 2, 0)), min(int(fr), max(rows - 2, 0))
+    c1, r1 = min(c0 + 1, cols - 1), min(r0 + 1, rows - 1)
+    tc, tr = fc - c0, fr - r0
+    top = grid[r0, c0] * (1 - tc) + grid[r0, c1] * tc
+    bottom = grid[r1, c0] * (1 - tc) + grid[r1, c1] * tc
+    return top * (1 - tr) + bottom * tr
+
+
+@njit(cache=True)
+def _bilinear(grid, x, y, cellsize):
     out = np.empty(len(x), np.float32)
     for i in range(len(x)):
-        fc = min(max(x[i] / cellsize - 0.5, 0.0), cols - 1.0)
-        fr = min(max(rows - y[i] / cellsize - 0.5, 0.0), rows - 1.0)
-        c0, r0 = min(int(fc), max(cols - 2, 0)), min(int(fr), max(rows - 2, 0))
-        c1, r1 = min(c0 + 1, cols - 1), min(r0 + 1, rows - 1)
-        tc, tr = fc - c0, fr - r0
-        top = grid[r0, c0] * (1 - tc) + grid[r0, c1] * tc
-        bottom = grid[r1, c0] * (1 - tc) + grid[r1, c1] * tc
-        out[i] = top * (1 - tr) + bottom * tr
+        out[i] = _bilinear1(grid, x[i], y[i], cellsize)
     return out
 
 
@@ -179,54 +185,112 @@ GENERIC_CROPS = np.array([1, 4, 6, 9, 15, 28])
 W_EDGE, E_EDGE, S_EDGE, N_EDGE, ROWS_ALONG_Y = 1, 2, 4, 8, 16
 
 
+@njit(cache=True)
+def _unit(h):
+    """A hash as a uniform float in [0, 1), as :func:`uniform` makes it."""
+    return float(h >> np.uint64(40)) / 16777216.0
+
+
+@njit(cache=True)
+def _key(h, k):
+    """One key step of :func:`uniform`'s hash chain (negative keys wrap, as numpy casts them)."""
+    return _mix1(h ^ (np.uint64(k) + _GOLDEN))
+
+
+@njit(cache=True)
+def _parcel_kernel(landuse, sub_index, seed_hash, wmin, wspan, lmin, lspan, is_parcel, arable, generic_crops):
+    rows, cols = landuse.shape
+    B = PARCEL_BLOCK
+    nbr, nbc = (rows - 1) // B + 1, (cols - 1) // B + 1
+    # the draws of each block (and of each strip of a block)
+    along_x_b = np.empty((nbr, nbc), np.bool_)
+    u_w, u_l = np.empty((nbr, nbc)), np.empty((nbr, nbc))
+    u_shift = np.empty((nbr, nbc, B))
+    for b0 in range(nbr):
+        for b1 in range(nbc):
+            h = _key(_key(seed_hash, b0), b1)
+            along_x_b[b0, b1] = _unit(_key(h, 11)) < 0.5
+            u_w[b0, b1], u_l[b0, b1] = _unit(_key(h, 12)), _unit(_key(h, 13))
+            for k in range(B):
+                u_shift[b0, b1, k] = _unit(_key(_key(h, k), 14))
+    field = np.empty((rows, cols), np.int64)
+    mid_r, mid_c = np.empty((rows, cols), np.int64), np.empty((rows, cols), np.int64)
+    for r in range(rows):
+        br = r // B
+        for c in range(cols):
+            bc = c // B
+            lu = landuse[r, c]
+            along_x = along_x_b[br, bc]
+            width = wmin[lu] + np.int64(u_w[br, bc] * wspan[lu])
+            length = lmin[lu] + np.int64(u_l[br, bc] * lspan[lu])
+            across = r - br * B if along_x else c - bc * B
+            along = c - bc * B if along_x else r - br * B
+            strip = across // width
+            shift = np.int64(u_shift[br, bc, strip] * length)
+            segment = (along + shift) // length
+            f = ((br * 4099 + bc) * 64 + strip) * 64 + segment
+            field[r, c] = f * 16 + lu if is_parcel[lu] else -1 - np.int64(lu)
+            # the middle cell of the field
+            mid_across = min(strip * width + width // 2, B - 1)
+            mid_along = min(max(segment * length - shift + length // 2, 0), B - 1)
+            mid_r[r, c] = min(max(br * B + (mid_across if along_x else mid_along), 0), rows - 1)
+            mid_c[r, c] = min(max(bc * B + (mid_along if along_x else mid_across), 0), cols - 1)
+    shown = np.empty((rows, cols), np.uint8)
+    bits = np.empty((rows, cols), np.uint8)
+    for r in range(rows):
+        br = r // B
+        for c in range(cols):
+            f = field[r, c]
+            mr, mc = mid_r[r, c], mid_c[r, c]
+            sh = np.uint8(sub_index[mr, mc] if field[mr, mc] == f else sub_index[r, c])
+            fh = _key(seed_hash, f)
+            if landuse[r, c] == arable and sh == 0:
+                sh = np.uint8(generic_crops[np.int64(_unit(_key(fh, 15)) * len(generic_crops))])
+            shown[r, c] = sh
+            b = 0
+            if c > 0 and field[r, c - 1] != f:
+                b |= W_EDGE
+            if c < cols - 1 and field[r, c + 1] != f:
+                b |= E_EDGE
+            if r < rows - 1 and field[r + 1, c] != f:
+                b |= S_EDGE
+            if r > 0 and field[r - 1, c] != f:
+                b |= N_EDGE
+            if not along_x_b[br, c // B]:
+                b |= ROWS_ALONG_Y
+            b |= np.int64(_unit(_key(fh, 16)) * 8) << 5
+            bits[r, c] = b
+    return shown, bits
+
+
+def _parcel_tables():
+    """Per land use code: strip width min and span, length min and span, whether it has parcels."""
+    wmin, wspan = np.ones(256, np.int64), np.ones(256, np.int64)
+    lmin, lspan = np.full(256, 4, np.int64), np.full(256, 9, np.int64)
+    is_parcel = np.zeros(256, np.bool_)
+    for code, ((w0, w1), (l0, l1)) in PARCELS.items():
+        wmin[code], wspan[code], lmin[code], lspan[code] = w0, w1 - w0 + 1, l0, l1 - l0 + 1
+        is_parcel[code] = True
+    return wmin, wspan, lmin, lspan, is_parcel
+
+
+_PARCEL_TABLES = _parcel_tables()
+
+
 def parcels(landuse: np.ndarray, sub_index: np.ndarray, seed: int):
     """Fields, plots, paddocks and street blocks as groups of cells.
 
     Returns the sub-land-use index each cell shows (a field takes the crop of its middle cell,
     so a field is one crop however the crops were allocated), and per cell the bits of the
     cell sides on a parcel boundary, the row direction and a shade (bits 5-7).
-    """
-    rows, cols = landuse.shape
-    r, c = np.indices((rows, cols))
-    br, bc = r // PARCEL_BLOCK, c // PARCEL_BLOCK
-    # draws per block (and per block and strip), looked up per cell
-    blocks = np.indices(((rows - 1) // PARCEL_BLOCK + 1, (cols - 1) // PARCEL_BLOCK + 1))
-    along_x = (uniform(seed, *blocks, 11) < 0.5)[br, bc]           # long side east-west
-    u_w, u_l = uniform(seed, *blocks, 12)[br, bc], uniform(seed, *blocks, 13)[br, bc]
-    u_shift = uniform(seed, blocks[0][..., None], blocks[1][..., None], np.arange(PARCEL_BLOCK), 14)
-    wmin = np.zeros((rows, cols), np.int64) + 1
-    wspan, lmin, lspan = wmin.copy(), wmin + 3, wmin * 9
-    for code, ((w0, w1), (l0, l1)) in PARCELS.items():
-        m = landuse == code
-        wmin[m], wspan[m], lmin[m], lspan[m] = w0, w1 - w0 + 1, l0, l1 - l0 + 1
-    width = wmin + (u_w * wspan).astype(np.int64)
-    length = lmin + (u_l * lspan).astype(np.int64)
-    across = np.where(along_x, r - br * PARCEL_BLOCK, c - bc * PARCEL_BLOCK)
-    along = np.where(along_x, c - bc * PARCEL_BLOCK, r - br * PARCEL_BLOCK)
-    strip = across // width
-    shift = (u_shift[br, bc, strip] * length).astype(np.int64)
-    segment = (along + shift) // length
-    field = ((br * 4099 + bc) * 64 + strip) * 64 + segment
-    field = np.where(np.isin(landuse, list(PARCELS)), field * 16 + landuse, -1 - landuse.astype(np.int64))
-    # the middle cell of each field
-    mid_across = np.minimum(strip * width + width // 2, PARCEL_BLOCK - 1)
-    mid_along = np.clip(segment * length - shift + length // 2, 0, PARCEL_BLOCK - 1)
-    mr = np.clip(br * PARCEL_BLOCK + np.where(along_x, mid_across, mid_along), 0, rows - 1)
-    mc = np.clip(bc * PARCEL_BLOCK + np.where(along_x, mid_along, mid_across), 0, cols - 1)
-    same = field[mr, mc] == field
-    shown = np.where(same, sub_index[mr, mc], sub_index).astype(np.uint8)
-    arable = landuse == LU["arable_land"]
-    generic = arable & (shown == 0)
-    shown[generic] = GENERIC_CROPS[(uniform(seed, field[generic], 15) * len(GENERIC_CROPS)).astype(np.int64)]
 
-    bits = np.zeros((rows, cols), np.uint8)
-    bits[:, 1:] |= np.where(field[:, 1:] != field[:, :-1], W_EDGE, 0).astype(np.uint8)
-    bits[:, :-1] |= np.where(field[:, :-1] != field[:, 1:], E_EDGE, 0).astype(np.uint8)
-    bits[:-1] |= np.where(field[:-1] != field[1:], S_EDGE, 0).astype(np.uint8)
-    bits[1:] |= np.where(field[1:] != field[:-1], N_EDGE, 0).astype(np.uint8)
-    bits[~along_x] |= ROWS_ALONG_Y
-    bits |= ((uniform(seed, field, 16) * 8).astype(np.uint8) << 5)
-    return shown, bits
+    Fields are strips in blocks of PARCEL_BLOCK x PARCEL_BLOCK cells, each block with its own
+    direction (draw 11), strip width (12) and length (13) within the land use's ranges, each
+    strip shifted along its length (14); a generic crop (15) and a shade (16) per field.
+    """
+    seed_hash = _mix(np.uint64(seed & 0xFFFFFFFFFFFFFFFF) + _GOLDEN)
+    return _parcel_kernel(np.ascontiguousarray(landuse, np.uint8), np.ascontiguousarray(sub_index, np.int64),
+                          seed_hash, *_PARCEL_TABLES, LU["arable_land"], GENERIC_CROPS)
 
 
 @dataclass(frozen=True)
@@ -364,33 +428,76 @@ def apron_mesh(heights: np.ndarray, cellsize: float) -> tuple[np.ndarray, np.nda
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 
 
-SLOT_DRAWS = 8   # uniforms drawn per slot beyond occupancy and jitter
+@njit(cache=True)
+def _slot_kernel(mask, occupancy, occ_index, n, seed_hash, salt, jitter, cellsize):
+    """The kept slots of the masked cells: cell, position and the slot's hash (for its draws).
+
+    Cells are visited tile by tile (TILE x TILE cells, row-major within a tile): the order of
+    the instance sort's buckets, so that its writes stay local. ``occupancy[occ_index[r, c]]``
+    is a cell's occupancy. Per tile, the hashes of all its slots are computed first (a loop
+    without branches, which the compiler vectorises), then the kept ones are picked out
+    (without branches either) and only they are placed."""
+    rows, cols = mask.shape
+    nn = n * n
+    m = 0
+    for r in range(rows):
+        for c in range(cols):
+            m += mask[r, c]
+    m *= nn
+    rr, cc = np.empty(m, np.int64), np.empty(m, np.int64)
+    xs, ys = np.empty(m, np.float32), np.empty(m, np.float32)
+    hs = np.empty(m, np.uint64)
+    scale = 1.0 / (1 << 24)
+    cap = TILE * TILE
+    cell_r, cell_c = np.empty(cap, np.int64), np.empty(cap, np.int64)
+    cell_key, cell_occ = np.empty(cap, np.uint64), np.empty(cap, np.float64)
+    hk = np.empty((nn, cap), np.uint64)
+    keep = np.empty((nn, cap), np.bool_)
+    picked = np.empty(nn * cap, np.int64)
+    kept = 0
+    for tr in range(0, rows, TILE):
+        for tc in range(0, cols, TILE):
+            cnt = 0
+            for r in range(tr, min(tr + TILE, rows)):
+                for c in range(tc, min(tc + TILE, cols)):
+                    if mask[r, c]:
+                        cell_r[cnt], cell_c[cnt] = r, c
+                        cell_key[cnt] = np.uint64(r * cols + c) * np.uint64(16)
+                        cell_occ[cnt] = occupancy[occ_index[r, c]]
+                        cnt += 1
+            for k in range(nn):
+                for i in range(cnt):
+                    key = (cell_key[i] + np.uint64(k)) * np.uint64(4096)
+                    h = _mix1(_mix1(key + np.uint64(salt)) ^ seed_hash)
+                    hk[k, i] = h
+                    keep[k, i] = float(_mix1(h + _GOLDEN) >> np.uint64(40)) * scale < cell_occ[i]
+            n_picked = 0
+            for i in range(cnt):          # cell by cell, slot by slot: the order of the output
+                for k in range(nn):
+                    picked[n_picked] = k * cap + i
+                    n_picked += keep[k, i]
+            for j in range(n_picked):
+                k, i = picked[j] // cap, picked[j] % cap
+                ky, kx = k // n, k - (k // n) * n
+                r, c, h = cell_r[i], cell_c[i], hk[k, i]
+                ju = float(_mix1(h + np.uint64(2) * _GOLDEN) >> np.uint64(40)) * scale
+                jv = float(_mix1(h + np.uint64(3) * _GOLDEN) >> np.uint64(40)) * scale
+                rr[kept], cc[kept], hs[kept] = r, c, h
+                xs[kept] = (c + (kx + 0.5 + (ju - 0.5) * jitter) / n) * cellsize
+                ys[kept] = (rows - 1 - r + (ky + 0.5 + (jv - 0.5) * jitter) / n) * cellsize
+                kept += 1
+    return rr[:kept], cc[:kept], xs[:kept], ys[:kept], hs[:kept]
 
 
 @njit(cache=True)
-def _slot_kernel(r, c, occupancy, n, cols, rows, seed_hash, salt, jitter, cellsize):
-    """The kept slots of the given cells: cell, position and SLOT_DRAWS uniforms each."""
-    m = len(r) * n * n
-    rr, cc = np.empty(m, np.int64), np.empty(m, np.int64)
-    xs, ys = np.empty(m, np.float32), np.empty(m, np.float32)
-    draws = np.empty((m, SLOT_DRAWS), np.float32)
+def _slot_draw(hs, d):
+    """Each slot's uniform number d (0, 1, ...) in [0, 1), as float32 (exact: 24 bits)."""
+    out = np.empty(len(hs), np.float32)
+    step = np.uint64(4 + d) * _GOLDEN
     scale = 1.0 / (1 << 24)
-    kept = 0
-    for i in range(len(r)):
-        for k in range(n * n):
-            key = (np.uint64(r[i] * cols + c[i]) * np.uint64(16) + np.uint64(k)) * np.uint64(4096)
-            h = _mix1(_mix1(key + np.uint64(salt)) ^ seed_hash)
-            if float(_mix1(h + _GOLDEN) >> np.uint64(40)) * scale >= occupancy[i]:
-                continue
-            ju = float(_mix1(h + np.uint64(2) * _GOLDEN) >> np.uint64(40)) * scale
-            jv = float(_mix1(h + np.uint64(3) * _GOLDEN) >> np.uint64(40)) * scale
-            for d in range(SLOT_DRAWS):
-                draws[kept, d] = float(_mix1(h + np.uint64(4 + d) * _GOLDEN) >> np.uint64(40)) * scale
-            rr[kept], cc[kept] = r[i], c[i]
-            xs[kept] = (c[i] + ((k % n) + 0.5 + (ju - 0.5) * jitter) / n) * cellsize
-            ys[kept] = (rows - 1 - r[i] + ((k // n) + 0.5 + (jv - 0.5) * jitter) / n) * cellsize
-            kept += 1
-    return rr[:kept], cc[:kept], xs[:kept], ys[:kept], draws[:kept]
+    for i in range(len(hs)):
+        out[i] = float(_mix1(hs[i] + step) >> np.uint64(40)) * scale
+    return out
 
 
 class Slots:
@@ -403,12 +510,15 @@ class Slots:
 
     def __init__(self, mask: np.ndarray, n: int, salt: int, occupancy, *, seed: int, cellsize: float,
                  density: float, jitter: float = 0.7):
-        rows, cols = mask.shape
-        r, c = np.nonzero(mask)
-        occ = np.ascontiguousarray(np.broadcast_to(np.asarray(occupancy, np.float64) * density, r.shape))
+        mask = np.ascontiguousarray(mask, np.bool_)
+        occ = np.asarray(occupancy, np.float64) * density
+        if occ.ndim == 0:            # one occupancy for all cells
+            occ, index = occ.reshape(1), np.zeros(mask.shape, np.int64)
+        else:                        # one per masked cell, in row-major order
+            index = np.cumsum(mask.ravel(), dtype=np.int64).reshape(mask.shape) - 1
         seed_hash = _mix(np.uint64(seed & 0xFFFFFFFFFFFFFFFF) + _GOLDEN)
-        self.r, self.c, self.x, self.y, self.draws = _slot_kernel(
-            r.astype(np.int64), c.astype(np.int64), occ, n, cols, rows, seed_hash, salt, jitter, cellsize)
+        self.r, self.c, self.x, self.y, self._hash = _slot_kernel(
+            mask, np.ascontiguousarray(occ), index, n, seed_hash, salt, jitter, cellsize)
         self.i = 0
 
     def __len__(self) -> int:
@@ -417,31 +527,28 @@ class Slots:
     def u(self) -> np.ndarray:
         """The slot's next independent uniform in [0, 1)."""
         self.i += 1
-        return self.draws[:, self.i - 1]
+        return _slot_draw(self._hash, self.i - 1)
 
 
 class _Instances:
-    """Collects instances as rows of the final table (before the sort)."""
+    """Collects instances, per call of :meth:`add` as columns: cell row and column, x, y,
+    height, radius, half length, yaw, kind, tint, rank (the sort puts them in one table)."""
 
     def __init__(self):
-        self.parts: list[tuple[np.ndarray, np.ndarray]] = []   # (cell index, rows)
+        self.parts: list[tuple[np.ndarray, ...]] = []
 
     def add(self, slots: Slots, kind, height, radius, half_length=None, yaw=None):
         n = len(slots)
         if n == 0:
             return
-        rows = np.zeros((n, INSTANCE_FLOATS), np.float32)
-        rows[:, 0], rows[:, 1], rows[:, 3], rows[:, 4] = slots.x, slots.y, height, radius
-        rows[:, 5] = radius if half_length is None else half_length
-        rows[:, 6] = 0.0 if yaw is None else yaw
-        rows[:, 7] = kind
-        rows[:, 8], rows[:, 10] = slots.u(), slots.u()     # tint, rank
-        self.parts.append((np.stack([slots.r, slots.c], -1), rows))
 
-    def table(self) -> tuple[np.ndarray, np.ndarray]:
-        if not self.parts:
-            return np.zeros((0, 2), np.int64), np.zeros((0, INSTANCE_FLOATS), np.float32)
-        return (np.concatenate([p[0] for p in self.parts]), np.concatenate([p[1] for p in self.parts]))
+        def col(v):
+            return np.ascontiguousarray(np.broadcast_to(np.asarray(v, np.float32), (n,)))
+
+        tint, rank = slots.u(), slots.u()
+        self.parts.append((slots.r, slots.c, slots.x, slots.y, col(height), col(radius),
+                           col(radius if half_length is None else half_length), col(0.0 if yaw is None else yaw),
+                           col(kind), tint, rank))
 
 
 def _vegetation(out: _Instances, landuse, sub, edge, dem, tree_line, slots):
@@ -527,32 +634,54 @@ RANK_BUCKETS = 64
 
 
 @njit(cache=True)
-def _sort_instances(table, rc, key, n_keys, heights, changed, cellsize):
-    """Instances by (key, rank): a counting sort over key and rank bucket, which keeps the
-    generation order within a bucket (deterministic). Also fills in each instance's ground
-    height and changed flag, and returns per key the count and the tallest (height + radius)."""
-    n = len(table)
-    bucket = np.empty(n, np.int64)
-    slots = np.zeros(n_keys * RANK_BUCKETS + 1, np.int64)
-    for i in range(n):
-        b = key[i] * RANK_BUCKETS + min(int(table[i, 10] * RANK_BUCKETS), RANK_BUCKETS - 1)
+def _count_buckets(r, c, kind, rank, group_of_kind, tile_cols, n_tiles, bucket, sizes):
+    """Each instance's sort bucket (key = group * tiles + tile, then 64 rank steps) into
+    ``bucket``; the bucket sizes added to ``sizes[bucket + 1]``."""
+    for i in range(len(r)):
+        tile = (r[i] // TILE) * tile_cols + c[i] // TILE
+        key = group_of_kind[int(kind[i])] * n_tiles + tile
+        b = key * RANK_BUCKETS + min(int(rank[i] * RANK_BUCKETS), RANK_BUCKETS - 1)
         bucket[i] = b
-        slots[b + 1] += 1
-    for b in range(1, len(slots)):
-        slots[b] += slots[b - 1]
-    out = np.empty_like(table)
-    counts = np.zeros(n_keys, np.int64)
-    tallest = np.zeros(n_keys, np.float32)
-    z = _bilinear(heights, table[:, 0].astype(np.float64), table[:, 1].astype(np.float64), cellsize)
-    for i in range(n):
-        j = slots[bucket[i]]
-        slots[bucket[i]] += 1
-        out[j] = table[i]
-        out[j, 2] = z[i]
-        out[j, 9] = 1.0 if changed[rc[i, 0], rc[i, 1]] else 0.0
-        k = key[i]
+        sizes[b + 1] += 1
+
+
+@njit(cache=True)
+def _scatter(r, c, x, y, height, radius, half_length, yaw, kind, tint, rank, bucket, next_row,
+             out, counts, tallest, heights, changed, cellsize):
+    """Instances into their rows of the sorted table (``next_row``: the next free row of each
+    bucket), with their ground height and changed flag; per key the count and the tallest."""
+    for i in range(len(r)):
+        b = bucket[i]
+        j = next_row[b]
+        next_row[b] += 1
+        out[j, 0], out[j, 1] = x[i], y[i]
+        out[j, 2] = _bilinear1(heights, np.float64(x[i]), np.float64(y[i]), cellsize)
+        out[j, 3], out[j, 4], out[j, 5], out[j, 6], out[j, 7] = height[i], radius[i], half_length[i], yaw[i], kind[i]
+        out[j, 8] = tint[i]
+        out[j, 9] = 1.0 if changed[r[i], c[i]] else 0.0
+        out[j, 10], out[j, 11] = rank[i], 0.0
+        k = b // RANK_BUCKETS
         counts[k] += 1
-        tallest[k] = max(tallest[k], table[i, 3] + table[i, 4])
+        tallest[k] = max(tallest[k], height[i] + radius[i])
+
+
+def _sort_instances(parts, n_groups, tile_cols, n_tiles, heights, changed, cellsize):
+    """The instance table sorted by (group, tile, rank): a counting sort over the key and 64
+    rank buckets, which keeps the generation order within a bucket (deterministic). Returns the
+    table and per key the count and the tallest (height + radius)."""
+    n_keys = n_groups * n_tiles
+    sizes = np.zeros(n_keys * RANK_BUCKETS + 1, np.int64)
+    buckets = []
+    for part in parts:
+        r, c, kind, rank = part[0], part[1], part[8], part[10]
+        bucket = np.empty(len(r), np.int64)
+        _count_buckets(r, c, kind, rank, GROUP_OF_KIND, tile_cols, n_tiles, bucket, sizes)
+        buckets.append(bucket)
+    next_row = np.cumsum(sizes)
+    out = np.empty((int(next_row[-1]), INSTANCE_FLOATS), np.float32)
+    counts, tallest = np.zeros(n_keys, np.int64), np.zeros(n_keys, np.float32)
+    for part, bucket in zip(parts, buckets, strict=True):
+        _scatter(*part, bucket, next_row, out, counts, tallest, heights, changed, cellsize)
     return out, counts, tallest
 
 
@@ -579,12 +708,8 @@ def build_scene(landscape, scenario: str) -> SceneData:
     slots = partial(Slots, seed=seed, cellsize=cs, density=min(1.0, FULL_DENSITY_CELLS / (rows * cols)))
     _vegetation(found, landuse, sub, edge, heights, float(landscape.tree_line), slots)
     _buildings(found, landuse, seed, landscape.lat < FLAT_ROOFS_SOUTH_OF, slots)
-    rc, table = found.table()
-
     tr, tc = (rows + TILE - 1) // TILE, (cols + TILE - 1) // TILE
-    tile = (rc[:, 0] // TILE) * tc + rc[:, 1] // TILE
-    key = GROUP_OF_KIND[table[:, 7].astype(np.int64)] * (tr * tc) + tile
-    data, counts, tallest = _sort_instances(table, rc, key, len(GROUPS) * tr * tc, heights, changed, cs)
+    data, counts, tallest = _sort_instances(found.parts, len(GROUPS), tc, tr * tc, heights, changed, cs)
     counts = counts.reshape(len(GROUPS), tr * tc)
     starts = np.concatenate([[0], np.cumsum(counts.ravel())[:-1]]).reshape(counts.shape)
     ranges = np.stack([starts, counts], axis=-1)
