@@ -130,6 +130,19 @@ def bilinear(grid: np.ndarray, x: np.ndarray, y: np.ndarray, cellsize: float) ->
 
 # --- terrain --------------------------------------------------------------------------------
 
+@njit(cache=True)
+def _lowest(heights, labels, n):
+    """The lowest height of each labelled patch (labels 1..n)."""
+    low = np.full(n, np.inf, np.float32)
+    rows, cols = heights.shape
+    for r in range(rows):
+        for c in range(cols):
+            k = labels[r, c]
+            if k > 0 and heights[r, c] < low[k - 1]:
+                low[k - 1] = heights[r, c]
+    return low
+
+
 def level_water(dem: np.ndarray, landuse: np.ndarray, cellsize: float) -> np.ndarray:
     """The DEM with each water patch at the height of its lowest cell and gentle banks.
 
@@ -141,8 +154,7 @@ def level_water(dem: np.ndarray, landuse: np.ndarray, cellsize: float) -> np.nda
     if not water.any():
         return out
     labels, n = ndimage.label(water, structure=np.ones((3, 3)))
-    lowest = ndimage.minimum(dem, labels, index=np.arange(1, n + 1))
-    out[water] = np.asarray(lowest, np.float32)[labels[water] - 1]
+    out[water] = _lowest(out, labels, n)[labels[water] - 1]
     dist, (ir, ic) = ndimage.distance_transform_edt(~water, return_indices=True)
     bank = (dist > 0) & (dist <= 8)
     level = out[ir[bank], ic[bank]]
@@ -151,14 +163,40 @@ def level_water(dem: np.ndarray, landuse: np.ndarray, cellsize: float) -> np.nda
     return out
 
 
+@njit(cache=True)
+def _normal_kernel(heights, cellsize):
+    rows, cols = heights.shape
+    out = np.zeros((rows, cols, 4), np.uint8)
+    two = 2.0 * cellsize
+    for r in range(rows):
+        for c in range(cols):
+            # central differences inside, one-sided at the edges (as numpy.gradient)
+            if c == 0:
+                gx = (np.float64(heights[r, 1]) - np.float64(heights[r, 0])) / cellsize
+            elif c == cols - 1:
+                gx = (np.float64(heights[r, c]) - np.float64(heights[r, c - 1])) / cellsize
+            else:
+                gx = (np.float64(heights[r, c + 1]) - np.float64(heights[r, c - 1])) / two
+            if r == 0:
+                gy = (np.float64(heights[1, c]) - np.float64(heights[0, c])) / cellsize
+            elif r == rows - 1:
+                gy = (np.float64(heights[r, c]) - np.float64(heights[r - 1, c])) / cellsize
+            else:
+                gy = (np.float64(heights[r + 1, c]) - np.float64(heights[r - 1, c])) / two
+            nx, ny = -gx, gy                   # row index grows southwards: dz/dy = -gy
+            norm = np.sqrt(nx * nx + ny * ny + 1.0)
+            out[r, c, 0] = np.uint8(np.rint((nx / norm * 0.5 + 0.5) * 255))
+            out[r, c, 1] = np.uint8(np.rint((ny / norm * 0.5 + 0.5) * 255))
+    return out
+
+
 def normal_map(heights: np.ndarray, cellsize: float) -> np.ndarray:
     """uint8 (rows, cols, 4): the terrain normal's x and y (east, north) as 0..255."""
-    gy, gx = np.gradient(heights.astype(np.float64), cellsize)
-    n = np.stack([-gx, gy, np.ones_like(gx)], -1)      # row index grows southwards: dz/dy = -gy
-    n /= np.linalg.norm(n, axis=-1, keepdims=True)
-    out = np.zeros(heights.shape + (4,), np.uint8)
-    out[..., :2] = np.round((n[..., :2] * 0.5 + 0.5) * 255)
-    return out
+    if min(heights.shape) < 2:   # too small for differences: flat
+        out = np.zeros(heights.shape + (4,), np.uint8)
+        out[..., :2] = 128
+        return out
+    return _normal_kernel(np.ascontiguousarray(heights, np.float32), float(cellsize))
 
 
 def _edge_distance(landuse: np.ndarray) -> np.ndarray:
@@ -429,21 +467,26 @@ _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 
 
 @njit(cache=True)
-def _slot_kernel(mask, occupancy, occ_index, n, seed_hash, salt, jitter, cellsize):
+def _slot_kernel(mask, occupancy, n, seed_hash, salt, jitter, cellsize):
     """The kept slots of the masked cells: cell, position and the slot's hash (for its draws).
 
     Cells are visited tile by tile (TILE x TILE cells, row-major within a tile): the order of
-    the instance sort's buckets, so that its writes stay local. ``occupancy[occ_index[r, c]]``
-    is a cell's occupancy. Per tile, the hashes of all its slots are computed first (a loop
+    the instance sort's buckets, so that its writes stay local. ``occupancy`` holds one value
+    for all cells or one per masked cell in row-major order. Per tile, the hashes of all its slots are computed first (a loop
     without branches, which the compiler vectorises), then the kept ones are picked out
     (without branches either) and only they are placed."""
     rows, cols = mask.shape
     nn = n * n
-    m = 0
+    row_start = np.empty(rows + 1, np.int64)   # masked cells before each row
+    row_start[0] = 0
     for r in range(rows):
+        count = 0
         for c in range(cols):
-            m += mask[r, c]
-    m *= nn
+            count += mask[r, c]
+        row_start[r + 1] = row_start[r] + count
+    per_cell = len(occupancy) > 1
+    row_next = np.empty(TILE, np.int64)        # row-major index of the next masked cell per row
+    m = row_start[rows] * nn
     rr, cc = np.empty(m, np.int64), np.empty(m, np.int64)
     xs, ys = np.empty(m, np.float32), np.empty(m, np.float32)
     hs = np.empty(m, np.uint64)
@@ -456,6 +499,8 @@ def _slot_kernel(mask, occupancy, occ_index, n, seed_hash, salt, jitter, cellsiz
     picked = np.empty(nn * cap, np.int64)
     kept = 0
     for tr in range(0, rows, TILE):
+        for r in range(tr, min(tr + TILE, rows)):
+            row_next[r - tr] = row_start[r]
         for tc in range(0, cols, TILE):
             cnt = 0
             for r in range(tr, min(tr + TILE, rows)):
@@ -463,7 +508,8 @@ def _slot_kernel(mask, occupancy, occ_index, n, seed_hash, salt, jitter, cellsiz
                     if mask[r, c]:
                         cell_r[cnt], cell_c[cnt] = r, c
                         cell_key[cnt] = np.uint64(r * cols + c) * np.uint64(16)
-                        cell_occ[cnt] = occupancy[occ_index[r, c]]
+                        cell_occ[cnt] = occupancy[row_next[r - tr]] if per_cell else occupancy[0]
+                        row_next[r - tr] += 1
                         cnt += 1
             for k in range(nn):
                 for i in range(cnt):
@@ -511,14 +557,10 @@ class Slots:
     def __init__(self, mask: np.ndarray, n: int, salt: int, occupancy, *, seed: int, cellsize: float,
                  density: float, jitter: float = 0.7):
         mask = np.ascontiguousarray(mask, np.bool_)
-        occ = np.asarray(occupancy, np.float64) * density
-        if occ.ndim == 0:            # one occupancy for all cells
-            occ, index = occ.reshape(1), np.zeros(mask.shape, np.int64)
-        else:                        # one per masked cell, in row-major order
-            index = np.cumsum(mask.ravel(), dtype=np.int64).reshape(mask.shape) - 1
+        occ = np.asarray(occupancy, np.float64) * density    # one for all cells, or one per masked cell
         seed_hash = _mix(np.uint64(seed & 0xFFFFFFFFFFFFFFFF) + _GOLDEN)
         self.r, self.c, self.x, self.y, self._hash = _slot_kernel(
-            mask, np.ascontiguousarray(occ), index, n, seed_hash, salt, jitter, cellsize)
+            mask, np.ascontiguousarray(occ.reshape(-1)), n, seed_hash, salt, jitter, cellsize)
         self.i = 0
 
     def __len__(self) -> int:
@@ -608,8 +650,9 @@ def _buildings(out: _Instances, landuse, seed, flat_roofs: bool, slots):
     size = np.bincount(labels.ravel())[labels]                          # patch cells
     core = art & (depth >= 6) & (size >= 300)
     # a street grid per town quarter: buildings face the streets (0 or 90 degrees)
-    qr, qc = np.indices(art.shape) // 6
+    qr, qc = np.indices(((art.shape[0] + 5) // 6, (art.shape[1] + 5) // 6))
     quarter_yaw = np.where(uniform(seed, qr, qc, 7) < 0.5, 0.0, np.pi / 2).astype(np.float32)
+    quarter_yaw = quarter_yaw.repeat(6, 0).repeat(6, 1)[:art.shape[0], :art.shape[1]]
 
     houses = art & ~core
     occ = np.clip(0.35 + 0.17 * (depth - 1), 0.35, 0.85)
@@ -738,19 +781,20 @@ class GpuScene:
     def __init__(self, ctx, data: SceneData):
         import moderngl
         self.data = data
-        self.heights = ctx.texture((data.cols, data.rows), 1, data.heights.tobytes(), dtype="f4")
+        # arrays go to GL through the buffer protocol: no copies into bytes first
+        self.heights = ctx.texture((data.cols, data.rows), 1, np.ascontiguousarray(data.heights), dtype="f4")
         self.heights.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.heights.repeat_x = self.heights.repeat_y = False
-        self.normals = ctx.texture((data.cols, data.rows), 4, data.normals.tobytes())
+        self.normals = ctx.texture((data.cols, data.rows), 4, np.ascontiguousarray(data.normals))
         self.normals.repeat_x = self.normals.repeat_y = False
-        self.cells = ctx.texture((data.cols, data.rows), 4, data.cells.tobytes(), dtype="u1")
+        self.cells = ctx.texture((data.cols, data.rows), 4, np.ascontiguousarray(data.cells), dtype="u1")
         self.cells.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.cells.repeat_x = self.cells.repeat_y = False
-        payload = data.instances.tobytes() if len(data.instances) else np.zeros(INSTANCE_FLOATS, "f4").tobytes()
+        payload = np.ascontiguousarray(data.instances if len(data.instances) else np.zeros(INSTANCE_FLOATS, "f4"))
         self.instances = ctx.buffer(payload)
         verts, strips = apron_mesh(data.heights, data.cellsize)
-        self.apron_vertices, self.apron_indices = ctx.buffer(verts.tobytes()), ctx.buffer(strips.tobytes())
-        self.nbytes = self.heights.size[0] * self.heights.size[1] * 8 + len(payload)
+        self.apron_vertices, self.apron_indices = ctx.buffer(verts), ctx.buffer(strips)
+        self.nbytes = self.heights.size[0] * self.heights.size[1] * 8 + payload.nbytes
 
     def release(self):
         for obj in (self.heights, self.normals, self.cells, self.instances, self.apron_vertices, self.apron_indices):
