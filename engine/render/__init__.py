@@ -23,7 +23,7 @@ __all__ = ["RENDERER_VERSION", "ViewParams", "POI", "Camera", "camera_for", "ren
            "start", "stop"]
 
 #: Part of every view's cache key: bump whenever the same input would give other bytes.
-RENDERER_VERSION = "2"
+RENDERER_VERSION = "3"
 
 #: Land uses covering less than this share of the cells in view stay out of the legend.
 LEGEND_MIN_SHARE = 0.005
@@ -90,6 +90,12 @@ def _legend(data, cam: Camera, highlight: bool, palette: dict[int, tuple]) -> li
 
 def render_pixels(landscape, scenario: str, params: ViewParams | dict) -> tuple[np.ndarray, list[LegendEntry]]:
     """The view as (height, width, 3) uint8 pixels, top row first, and its legend entries."""
+    rgba, legend = _render_rgba(landscape, scenario, params)
+    return rgba[..., :3], legend
+
+
+def _render_rgba(landscape, scenario: str, params: ViewParams | dict) -> tuple[np.ndarray, list[LegendEntry]]:
+    """The view as read back: (height, width, 4) uint8, top row first, alpha unused."""
     from . import realistic, schematic
     from .draw import Stage, lighting
     from .scene import build_scene
@@ -114,7 +120,7 @@ def render_pixels(landscape, scenario: str, params: ViewParams | dict) -> tuple[
         return pixels, legend
 
     pixels, legend = context.run(job)
-    if not pixels[::7, ::7].any():
+    if not pixels[::7, ::7, :3].any():
         raise RenderUnavailable("OpenGL drew nothing (an all-black image); " + context.PACKAGES_HINT)
     return pixels, legend
 
@@ -126,5 +132,5 @@ def render_view(landscape, scenario: str, params: ViewParams | dict) -> bytes:
     RenderUnavailable when OpenGL cannot start on this machine.
     """
     params = ViewParams.parse(params)
-    pixels, legend = render_pixels(landscape, scenario, params)
+    pixels, legend = _render_rgba(landscape, scenario, params)
     return encode(pixels, params.format, params.quality, legend if params.legend else None)

@@ -337,6 +337,15 @@ def chunk_boxes(data: SceneData, mesh: TerrainMesh) -> tuple[np.ndarray, np.ndar
     return boxes, variants
 
 
+def read_rgba(fbo, width: int, height: int) -> np.ndarray:
+    """The framebuffer's pixels as (height, width, 4) uint8, top row first (a view, no copy).
+
+    Four components, because reading three makes the driver repack every pixel (llvmpipe: ~4x
+    the time); the JPEG encoder takes RGBX as it is."""
+    data = fbo.read(components=4, alignment=1)
+    return np.frombuffer(data, np.uint8).reshape(height, width, 4)[::-1]
+
+
 # --- GL objects kept between views (render thread only) -------------------------------------
 
 SCENE_CACHE = 4      # scenes (landscape, scenario) kept on the GPU

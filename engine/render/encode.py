@@ -52,18 +52,21 @@ def draw_legend(img: Image.Image, entries: list[LegendEntry]) -> None:
 
 
 def _image(pixels: np.ndarray) -> Image.Image:
-    """An image of (h, w, 3) uint8 pixels; read-back pixels (a bottom-up buffer seen top row
-    first) are wrapped without a copy."""
-    h, w = pixels.shape[:2]
+    """An image of (h, w, 3) RGB or (h, w, 4) RGBX uint8 pixels (the fourth channel ignored);
+    read-back pixels (a bottom-up buffer seen top row first) are wrapped without a copy."""
+    h, w, channels = pixels.shape
+    mode = "RGB" if channels == 3 else "RGBX"
     bottom_up = pixels[::-1]
     if bottom_up.flags.c_contiguous:
-        return Image.frombuffer("RGB", (w, h), bottom_up, "raw", "RGB", 0, -1)
-    return Image.fromarray(np.ascontiguousarray(pixels), "RGB")
+        return Image.frombuffer(mode, (w, h), bottom_up, "raw", mode, 0, -1)
+    return Image.fromarray(np.ascontiguousarray(pixels[..., :3]), "RGB")
 
 
 def encode(pixels: np.ndarray, fmt: str, quality: int, legend: list[LegendEntry] | None = None) -> bytes:
-    """(h, w, 3) uint8 -> JPEG or PNG bytes."""
+    """(h, w, 3) RGB or (h, w, 4) RGBX uint8 -> JPEG or PNG bytes (the same for both forms)."""
     img = _image(pixels)
+    if img.mode != "RGB" and (legend or fmt == "png"):
+        img = img.convert("RGB")      # the JPEG encoder takes RGBX as it is; PNG and drawing do not
     if legend:
         draw_legend(img, legend)
     out = io.BytesIO()

@@ -11,7 +11,7 @@ import moderngl
 import numpy as np
 
 from .camera import Camera
-from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, variant_defines, view_block
+from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, read_rgba, variant_defines, view_block
 
 #: Sprites smaller than this (px) are thinned (fewer, larger): same cover, fewer points.
 THIN_PX = 10.0
@@ -24,7 +24,7 @@ SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SH
 
 def _frame(width: int, height: int):
     def make(ctx):
-        colour = ctx.renderbuffer((width, height), 4)
+        colour = ctx.texture((width, height), 4)     # reads back faster than a renderbuffer
         depth = ctx.depth_renderbuffer((width, height))
         return {"fbo": ctx.framebuffer([colour], depth), "colour": colour, "depth": depth}
     return make
@@ -32,7 +32,7 @@ def _frame(width: int, height: int):
 
 def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, highlight: bool,
            background: tuple | None) -> np.ndarray:
-    """Draw one view; (height, width, 3) uint8, top row first."""
+    """Draw one view; (height, width, 4) uint8 RGBA (alpha unused), top row first."""
     ctx = stage.ctx
     frame = stage.frame(("realistic", cam.width, cam.height), _frame(cam.width, cam.height))
     stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background))
@@ -60,7 +60,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
 
     for name, cmds in plan.sprites.items():
         if len(cmds):
-            prog = stage.program("sprite.vert.glsl", "realistic_sprite.frag.glsl", SPRITE_SHAPE[name])
+            prog = stage.program("sprite.vert.glsl", "realistic_sprite.frag.glsl", SPRITE_SHAPE[name], "REALISTIC")
             prog["u_thin"].value = THIN_PX
             prog["u_density"].value = DENSITY
             staged.sprite_vao(prog).render_indirect(
@@ -77,8 +77,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     sky = stage.program("sky.vert.glsl", "realistic_sky.frag.glsl")
     stage.sky_vao(sky).render(moderngl.TRIANGLES, vertices=3)
 
-    data = fbo.read(components=3, alignment=1)
-    return np.frombuffer(data, np.uint8).reshape(cam.height, cam.width, 3)[::-1]
+    return read_rgba(fbo, cam.width, cam.height)
 
 #: Legend swatches: the colour each land use mostly shows in this style.
 LEGEND_RGB = {1: (168, 120, 100), 2: (204, 186, 110), 3: (112, 128, 60), 4: (112, 148, 60),

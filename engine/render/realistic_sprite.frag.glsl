@@ -2,16 +2,18 @@
 // The shapes of far trees and buildings inside their point sprites, lit with a normal made up
 // from the shape (a crown is a ball, a cone a cone), so that they are not flat discs. Compiled
 // once per shape (SHAPE_CONE, SHAPE_BALL, SHAPE_BUILDING): a CPU rasteriser would otherwise
-// run all three for every pixel.
+// run all three for every pixel. Colours, haze and light come worked out per sprite
+// (sprite.vert.glsl); here only what changes across it.
 #include common.glsl
-#include realistic_palette.glsl
 
-in vec2 v_axis;
-in vec3 v_size;
-flat in vec4 v_look;
+flat in vec2 v_axis;
+flat in vec3 v_size;
 flat in float v_kind;
-in vec4 v_haze;
-in float v_sunlit;
+flat in vec3 v_body;
+flat in vec3 v_stem;
+flat in vec3 v_haze;
+flat in vec3 v_sun;
+flat in vec3 v_sky;
 out vec4 f_colour;
 
 void main() {
@@ -27,8 +29,8 @@ void main() {
         float half_w = hw * clamp((1.0 - t) / 0.88, 0.0, 1.0);
         float ell = (b * b) / (hw * hw) + pow((a - foot) / max(hw * se, 1e-3), 2.0);
         bool crown = (t > 0.12 && abs(b) < half_w) || ell < 1.0;
-        if (!crown) { if (t > 0.0 && t < 0.12 && abs(b) < 0.1 * hw + 0.02) col = TRUNK; else discard; }
-        else col = crown_colour(0.0, v_look.x);
+        if (!crown && !(t > 0.0 && t < 0.12 && abs(b) < 0.1 * hw + 0.02)) discard;
+        col = crown ? v_body : v_stem;
         float nb = b / max(half_w, hw * 0.3);
         n = normalize(u_right.xyz * nb + vec3(0.0, 0.0, 0.6) - u_forward.xyz * sqrt(max(1.0 - nb * nb, 0.0)));
         occlusion = 0.5 + 0.5 * t;
@@ -40,14 +42,12 @@ void main() {
         float sa = sqrt(pow(bush ? hl : 0.76 * hl, 2.0) + pow(hw * se, 2.0));
         float nb = b / hw, na = (a - ca) / max(sa, 1e-3);
         float r2 = nb * nb + na * na;
-        if (r2 > 1.0) {
-            if (!bush && t > 0.0 && t < 0.5 && abs(b) < 0.12 * hw + 0.02) col = TRUNK; else discard;
-            n = -u_forward.xyz;
-        } else {
-            col = crown_colour(v_kind, v_look.x);
-            n = normalize(u_right.xyz * nb + u_up.xyz * na - u_forward.xyz * sqrt(1.0 - r2) + vec3(0.0, 0.0, 0.35));
-            occlusion = 0.55 + 0.45 * (na * 0.5 + 0.5);
-        }
+        bool crown = r2 <= 1.0;
+        if (!crown && !(!bush && t > 0.0 && t < 0.5 && abs(b) < 0.12 * hw + 0.02)) discard;
+        col = crown ? v_body : v_stem;
+        n = crown ? normalize(u_right.xyz * nb + u_up.xyz * na - u_forward.xyz * sqrt(max(1.0 - r2, 0.0)) + vec3(0.0, 0.0, 0.35))
+                  : -u_forward.xyz;
+        occlusion = crown ? 0.55 + 0.45 * (na * 0.5 + 0.5) : 1.0;
     }
 #else                                                // buildings: walls below, roof above
     {
@@ -55,11 +55,11 @@ void main() {
         float top = hl + hw * se;
         if (abs(b) > hw || a < -hl || a > top) discard;
         bool is_roof = (a + hl) / (top + hl) > roof_from * (1.0 - se) ;
-        col = is_roof ? roof_colour(v_kind, v_look.x) : wall_colour(v_kind, v_look.x);
+        col = is_roof ? v_body : v_stem;
         n = is_roof ? vec3(0.0, 0.0, 1.0) : normalize(vec3(-u_forward.xy, 0.0));
     }
 #endif
-    if (u_right.w > 0.5 && v_look.y > 0.5) col = u_changed.rgb;
-    col *= light(n, occlusion, v_sunlit);
-    f_colour = vec4(mix(col, v_haze.rgb, v_haze.a), 1.0);
+    // light() of common.glsl, its per-sprite factors taken out
+    vec3 light = v_sun * max(dot(n, u_sun.xyz), 0.0) + v_sky * ((0.55 + 0.45 * n.z) * occlusion);
+    f_colour = vec4(col * light + v_haze, 1.0);
 }

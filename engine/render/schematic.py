@@ -14,7 +14,7 @@ import moderngl
 import numpy as np
 
 from .camera import Camera
-from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, view_block
+from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, read_rgba, view_block
 
 #: Fewer, larger symbols than the realistic style: an illustration does not count trees.
 THIN_PX = 11.0
@@ -39,7 +39,7 @@ def _frame(width: int, height: int):
         for tex in (colour, aux):
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         depth = ctx.depth_renderbuffer((width, height))
-        out = ctx.renderbuffer((width, height), 4)
+        out = ctx.texture((width, height), 4)         # reads back faster than a renderbuffer
         return {"gbuffer": ctx.framebuffer([colour, aux], depth), "colour": colour, "aux": aux,
                 "depth": depth, "out": out, "post": ctx.framebuffer([out]),
                 # to clear each attachment to its own value: the sky is bare paper
@@ -50,7 +50,7 @@ def _frame(width: int, height: int):
 
 def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, highlight: bool,
            background: tuple | None) -> np.ndarray:
-    """Draw one view; (height, width, 3) uint8, top row first."""
+    """Draw one view; (height, width, 4) uint8 RGBA (alpha unused), top row first."""
     ctx = stage.ctx
     frame = stage.frame(("schematic", cam.width, cam.height), _frame(cam.width, cam.height))
     stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background,
@@ -79,7 +79,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
                 stage.command_buffer(f"mesh-{name}", cmds), moderngl.TRIANGLES, count=len(cmds))
     for name, cmds in plan.sprites.items():
         if len(cmds):
-            prog = stage.program("sprite.vert.glsl", "schematic_sprite.frag.glsl", SPRITE_SHAPE[name])
+            prog = stage.program("sprite.vert.glsl", "schematic_sprite.frag.glsl", SPRITE_SHAPE[name], "SCHEMATIC")
             prog["u_thin"].value = THIN_PX
             prog["u_density"].value = DENSITY
             staged.sprite_vao(prog).render_indirect(
@@ -97,5 +97,4 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     frame["aux"].use(4)
     post = stage.program("sky.vert.glsl", "schematic_post.frag.glsl")
     stage.sky_vao(post).render(moderngl.TRIANGLES, vertices=3)
-    data = frame["post"].read(components=3, alignment=1)
-    return np.frombuffer(data, np.uint8).reshape(cam.height, cam.width, 3)[::-1]
+    return read_rgba(frame["post"], cam.width, cam.height)

@@ -3,7 +3,15 @@
 // object's projected height and width; where that is under u_thin pixels, only a share of the
 // instances (by their random rank) is drawn, each as large as u_thin: the cover they would have
 // had times u_density (< 1 where the ground below is painted like them, as forest canopy is).
+//
+// A sprite's fragments run many times per vertex (a CPU rasteriser shades whole 4 x 4 blocks),
+// so all that is the same over a sprite is worked out here, once: its colours with the haze
+// already applied, its light, and (schematic style) its outline-pass codes. Every output is flat.
+// Compiled per style (REALISTIC or SCHEMATIC) and shape, like the fragment shaders.
 #include common.glsl
+#ifdef REALISTIC
+#include realistic_palette.glsl
+#endif
 
 in vec4 i_pos_h;
 in vec4 i_shape;
@@ -12,13 +20,21 @@ in vec4 i_look;
 uniform float u_thin;    // pixels
 uniform float u_density; // cover kept of thinned sprites
 
-out vec2 v_axis;         // object's up direction on screen (point-coordinate units, y up)
-out vec3 v_size;         // half length, half width (sprite units), view elevation sine
-flat out vec4 v_look;
+flat out vec2 v_axis;    // object's up direction on screen (point-coordinate units, y up)
+flat out vec3 v_size;    // half length, half width (sprite units), view elevation sine
 flat out float v_kind;
-out vec4 v_haze;
-out float v_sunlit;      // 0 in a cast shadow
-out float v_pixels;     // sprite size
+flat out vec3 v_body;    // crown or roof colour, times (1 - haze)
+flat out vec3 v_stem;    // trunk or wall colour, times (1 - haze)
+flat out vec3 v_haze;    // haze colour times haze
+#ifdef REALISTIC
+flat out vec3 v_sun;     // sunlight reaching the object (0 in a cast shadow)
+flat out vec3 v_sky;     // sky light (ambient)
+#else
+#include schematic_palette.glsl
+flat out float v_lit;    // > 0 where the sunny side has positive sprite coordinate b
+flat out vec2 v_shade;   // light on the shady side of body and stem (1: none, marked cells)
+flat out vec4 v_aux;     // outline-pass codes of the body (the stem's id is one less)
+#endif
 
 void main() {
     float kind = i_shape.w;
@@ -27,7 +43,7 @@ void main() {
     vec3 centre = base + vec3(0.0, 0.0, 0.5 * top);
     vec4 cb = u_vp * vec4(base, 1.0), ct = u_vp * vec4(base + vec3(0.0, 0.0, top), 1.0);
     vec4 cc = u_vp * vec4(centre, 1.0);
-    v_look = i_look; v_kind = kind;
+    v_kind = kind;
     if (cc.w <= u_up.w || cb.w <= 0.0 || ct.w <= 0.0) { gl_Position = vec4(2.0, 2.0, 2.0, 1.0); return; }
     vec2 axis = (ct.xy / ct.w - cb.xy / cb.w) * 0.5 * u_screen.xy;    // pixels
     float along = length(axis);
@@ -40,11 +56,49 @@ void main() {
         along *= grow; across *= grow; size = max(along, across) * 1.08 + 1.0;
     }
     vec3 dir = normalize(centre - u_eye.xyz);
-    v_sunlit = sunlit_at(centre.xy);
-    v_haze = vec4(haze_colour(dir), haze_amount(length(centre - u_eye.xyz), centre.z - u_eye.z));
+    float haze = haze_amount(length(centre - u_eye.xyz), centre.z - u_eye.z);
     v_axis = along > 1e-3 ? axis / length(axis) : vec2(0.0, 1.0);
     v_size = vec3(along / size, across / size, clamp(-dir.z, 0.0, 1.0));
     gl_PointSize = min(size, 255.0);
-    v_pixels = gl_PointSize;
+    bool mark = u_right.w > 0.5 && i_look.y > 0.5;
+#ifdef REALISTIC
+    vec3 body, stem;
+#if defined(SHAPE_BUILDING)
+    body = roof_colour(kind, i_look.x);
+    stem = wall_colour(kind, i_look.x);
+#else
+    body = crown_colour(kind, i_look.x);
+    stem = TRUNK;
+#endif
+    if (mark) { body = u_changed.rgb; stem = u_changed.rgb; }
+    v_body = body * (1.0 - haze);
+    v_stem = stem * (1.0 - haze);
+    v_haze = haze_colour(dir) * haze;
+    v_sun = u_sun_rgb.rgb * (u_sun.w * sunlit_at(centre.xy));
+    v_sky = mix(u_horizon.rgb, u_zenith.rgb, 0.5) * u_sun_rgb.w;
+#else
+    vec3 body, stem;
+    vec2 shade;                                          // the sunny half is lit, the other not
+#if defined(SHAPE_CONE)
+    body = vec3(0.24, 0.48, 0.30); stem = vec3(0.50, 0.38, 0.28); shade = vec2(0.82, 1.0);
+#elif defined(SHAPE_BALL)
+    body = vec3(0.44, 0.66, 0.32); stem = vec3(0.50, 0.38, 0.28); shade = vec2(0.82, 1.0);
+#else
+    body = kind == 6.0 ? vec3(0.90, 0.84, 0.70) : vec3(0.74, 0.38, 0.30); stem = vec3(0.95, 0.92, 0.85);
+    shade = vec2(1.0, 0.82);
+#endif
+    float tint = 0.94 + 0.12 * i_look.x;
+    body *= tint; stem *= tint;
+    if (mark) { body = u_changed.rgb; stem = u_changed.rgb; shade = vec2(1.0); }
+    float k = 0.4 * haze;                                // fade(): the paper shows through
+    v_body = body * (1.0 - k);
+    v_stem = stem * (1.0 - k);
+    v_haze = mix(PAPER, u_background.rgb, u_forward.w) * k;
+    v_lit = dot(u_right.xyz, u_sun.xyz);
+    v_shade = shade;
+    // symbols too small to carry an outline are marked (id + 64): the outline pass skips them
+    float small = gl_PointSize < SMALL_PX ? 64.0 : 0.0;
+    v_aux = aux_codes(33.0 + kind * 2.0 + small, -u_forward.xyz, cc.w);
+#endif
     gl_Position = cc;
 }
