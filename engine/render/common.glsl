@@ -16,6 +16,8 @@ layout(std140) uniform View {
     vec4 u_forward;      // camera forward (world), w 1 when a background colour replaces the sky
     vec4 u_background;   // rgb background colour
     vec4 u_changed;      // rgb of changed cells
+    vec4 u_sunlight;     // rgb sunlight times light strength: light()'s factors, worked out once
+    vec4 u_skylight;     // rgb sky light times ambient strength
 };
 
 uint hash_u(uint x) {
@@ -103,7 +105,5 @@ float haze_amount(float dist, float height_above_eye) {
 
 // sun + sky light on a surface with normal n (world); sunlit 0 in shadow .. 1
 vec3 light(vec3 n, float occlusion, float sunlit) {
-    float diff = max(dot(n, u_sun.xyz), 0.0) * u_sun.w * sunlit;
-    vec3 sky = mix(u_horizon.rgb, u_zenith.rgb, 0.5) * (0.55 + 0.45 * n.z);
-    return u_sun_rgb.rgb * diff + sky * u_sun_rgb.w * occlusion;
+    return u_sunlight.rgb * (max(dot(n, u_sun.xyz), 0.0) * sunlit) + u_skylight.rgb * ((0.55 + 0.45 * n.z) * occlusion);
 }

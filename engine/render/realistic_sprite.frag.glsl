@@ -6,19 +6,16 @@
 // (sprite.vert.glsl); here only what changes across it.
 #include common.glsl
 
-flat in vec2 v_axis;
-flat in vec3 v_size;
-flat in float v_kind;
-flat in vec3 v_body;
-flat in vec3 v_stem;
+flat in vec4 v_axis;
+flat in vec4 v_size;
+flat in vec4 v_body;
+flat in vec4 v_stem;
 flat in vec3 v_haze;
-flat in vec3 v_sun;
-flat in vec3 v_sky;
 out vec4 f_colour;
 
 void main() {
     vec2 q = vec2(gl_PointCoord.x * 2.0 - 1.0, 1.0 - gl_PointCoord.y * 2.0);
-    float a = dot(q, v_axis), b = dot(q, vec2(v_axis.y, -v_axis.x));
+    float a = dot(q, v_axis.xy), b = dot(q, vec2(v_axis.y, -v_axis.x));
     float hl = max(v_size.x, 1e-3), hw = max(v_size.y, 1e-3), se = v_size.z;
     float t = (a + hl) / (2.0 * hl);                 // 0 at the foot, 1 at the top
     vec3 col, n;
@@ -30,36 +27,34 @@ void main() {
         float ell = (b * b) / (hw * hw) + pow((a - foot) / max(hw * se, 1e-3), 2.0);
         bool crown = (t > 0.12 && abs(b) < half_w) || ell < 1.0;
         if (!crown && !(t > 0.0 && t < 0.12 && abs(b) < 0.1 * hw + 0.02)) discard;
-        col = crown ? v_body : v_stem;
+        col = crown ? v_body.rgb : v_stem.rgb;
         float nb = b / max(half_w, hw * 0.3);
         n = normalize(u_right.xyz * nb + vec3(0.0, 0.0, 0.6) - u_forward.xyz * sqrt(max(1.0 - nb * nb, 0.0)));
         occlusion = 0.5 + 0.5 * t;
     }
 #elif defined(SHAPE_BALL)                            // ball crowns (bushes sit on the ground)
     {
-        bool bush = v_kind == 2.0;
+        bool bush = v_axis.z == 2.0;
         float ca = bush ? 0.0 : -hl + 1.24 * hl;
         float sa = sqrt(pow(bush ? hl : 0.76 * hl, 2.0) + pow(hw * se, 2.0));
         float nb = b / hw, na = (a - ca) / max(sa, 1e-3);
         float r2 = nb * nb + na * na;
         bool crown = r2 <= 1.0;
         if (!crown && !(!bush && t > 0.0 && t < 0.5 && abs(b) < 0.12 * hw + 0.02)) discard;
-        col = crown ? v_body : v_stem;
+        col = crown ? v_body.rgb : v_stem.rgb;
         n = crown ? normalize(u_right.xyz * nb + u_up.xyz * na - u_forward.xyz * sqrt(max(1.0 - r2, 0.0)) + vec3(0.0, 0.0, 0.35))
                   : -u_forward.xyz;
         occlusion = crown ? 0.55 + 0.45 * (na * 0.5 + 0.5) : 1.0;
     }
 #else                                                // buildings: walls below, roof above
     {
-        float roof_from = v_kind == 4.0 ? 0.55 : 0.85;
+        float roof_from = v_axis.z == 4.0 ? 0.55 : 0.85;
         float top = hl + hw * se;
         if (abs(b) > hw || a < -hl || a > top) discard;
         bool is_roof = (a + hl) / (top + hl) > roof_from * (1.0 - se) ;
-        col = is_roof ? v_body : v_stem;
+        col = is_roof ? v_body.rgb : v_stem.rgb;
         n = is_roof ? vec3(0.0, 0.0, 1.0) : normalize(vec3(-u_forward.xy, 0.0));
     }
 #endif
-    // light() of common.glsl, its per-sprite factors taken out
-    vec3 light = v_sun * max(dot(n, u_sun.xyz), 0.0) + v_sky * ((0.55 + 0.45 * n.z) * occlusion);
-    f_colour = vec4(col * light + v_haze, 1.0);
+    f_colour = vec4(col * light(n, occlusion, v_axis.w) + v_haze, 1.0);
 }

@@ -5,22 +5,19 @@
 #include common.glsl
 #include schematic_common.glsl
 
-flat in vec2 v_axis;
-flat in vec3 v_size;
-flat in float v_kind;
-flat in vec3 v_body;
-flat in vec3 v_stem;
+flat in vec4 v_axis;
+flat in vec4 v_size;
+flat in vec4 v_body;
+flat in vec4 v_stem;
 flat in vec3 v_haze;
-flat in float v_lit;
-flat in vec2 v_shade;
 flat in vec4 v_aux;
 
 void main() {
     vec2 q = vec2(gl_PointCoord.x * 2.0 - 1.0, 1.0 - gl_PointCoord.y * 2.0);
-    float a = dot(q, v_axis), b = dot(q, vec2(v_axis.y, -v_axis.x));
+    float a = dot(q, v_axis.xy), b = dot(q, vec2(v_axis.y, -v_axis.x));
     float hl = max(v_size.x, 1e-3), hw = max(v_size.y, 1e-3), se = v_size.z;
     float t = (a + hl) / (2.0 * hl);
-    bool sunny = v_lit * b > 0.0;
+    bool sunny = v_size.w * b > 0.0;
     bool body;
 #if defined(SHAPE_CONE)
     float half_w = hw * clamp((1.0 - t) / 0.85, 0.0, 1.0);
@@ -28,7 +25,7 @@ void main() {
     bool stem = t > 0.0 && t <= 0.15 && abs(b) < 0.12 * hw + 0.03;
     if (!body && !stem) discard;
 #elif defined(SHAPE_BALL)
-    bool bush = v_kind == 2.0;
+    bool bush = v_axis.z == 2.0;
     float ca = bush ? 0.0 : 0.24 * hl;
     float sa = sqrt(pow(bush ? hl : 0.76 * hl, 2.0) + pow(hw * se, 2.0));
     float r2 = (b / hw) * (b / hw) + pow((a - ca) / max(sa, 1e-3), 2.0);
@@ -38,9 +35,9 @@ void main() {
 #else
     float top = hl + hw * se;
     if (abs(b) > hw || a < -hl || a > top) discard;
-    body = (a + hl) / (top + hl) > (v_kind == 4.0 ? 0.55 : 0.85) * (1.0 - se);    // the roof
+    body = (a + hl) / (top + hl) > (v_axis.z == 4.0 ? 0.55 : 0.85) * (1.0 - se);    // the roof
 #endif
-    vec3 col = body ? v_body * (sunny ? 1.0 : v_shade.x) : v_stem * (sunny ? 1.0 : v_shade.y);
+    vec3 col = body ? v_body.rgb * (sunny ? 1.0 : v_body.w) : v_stem.rgb * (sunny ? 1.0 : v_stem.w);
     f_colour = vec4(col + v_haze, 1.0);
     f_aux = body ? v_aux : vec4(v_aux.r - 1.0 / 255.0, v_aux.gba);
 }

@@ -20,19 +20,15 @@ in vec4 i_look;
 uniform float u_thin;    // pixels
 uniform float u_density; // cover kept of thinned sprites
 
-flat out vec2 v_axis;    // object's up direction on screen (point-coordinate units, y up)
-flat out vec3 v_size;    // half length, half width (sprite units), view elevation sine
-flat out float v_kind;
-flat out vec3 v_body;    // crown or roof colour, times (1 - haze)
-flat out vec3 v_stem;    // trunk or wall colour, times (1 - haze)
+flat out vec4 v_axis;    // xy: object's up direction on screen (point-coordinate units, y up);
+                         // z: kind; w: 1 in the sun, 0 in a cast shadow (realistic)
+flat out vec4 v_size;    // half length, half width (sprite units), view elevation sine;
+                         // w (schematic): > 0 where the sunny side has positive coordinate b
+flat out vec4 v_body;    // crown or roof colour, times (1 - haze); w (schematic): its shade
+flat out vec4 v_stem;    // trunk or wall colour, times (1 - haze); w (schematic): its shade
 flat out vec3 v_haze;    // haze colour times haze
-#ifdef REALISTIC
-flat out vec3 v_sun;     // sunlight reaching the object (0 in a cast shadow)
-flat out vec3 v_sky;     // sky light (ambient)
-#else
+#ifndef REALISTIC
 #include schematic_palette.glsl
-flat out float v_lit;    // > 0 where the sunny side has positive sprite coordinate b
-flat out vec2 v_shade;   // light on the shady side of body and stem (1: none, marked cells)
 flat out vec4 v_aux;     // outline-pass codes of the body (the stem's id is one less)
 #endif
 
@@ -43,7 +39,6 @@ void main() {
     vec3 centre = base + vec3(0.0, 0.0, 0.5 * top);
     vec4 cb = u_vp * vec4(base, 1.0), ct = u_vp * vec4(base + vec3(0.0, 0.0, top), 1.0);
     vec4 cc = u_vp * vec4(centre, 1.0);
-    v_kind = kind;
     if (cc.w <= u_up.w || cb.w <= 0.0 || ct.w <= 0.0) { gl_Position = vec4(2.0, 2.0, 2.0, 1.0); return; }
     vec2 axis = (ct.xy / ct.w - cb.xy / cb.w) * 0.5 * u_screen.xy;    // pixels
     float along = length(axis);
@@ -57,8 +52,8 @@ void main() {
     }
     vec3 dir = normalize(centre - u_eye.xyz);
     float haze = haze_amount(length(centre - u_eye.xyz), centre.z - u_eye.z);
-    v_axis = along > 1e-3 ? axis / length(axis) : vec2(0.0, 1.0);
-    v_size = vec3(along / size, across / size, clamp(-dir.z, 0.0, 1.0));
+    v_axis = vec4(along > 1e-3 ? axis / length(axis) : vec2(0.0, 1.0), kind, 1.0);
+    v_size = vec4(along / size, across / size, clamp(-dir.z, 0.0, 1.0), 0.0);
     gl_PointSize = min(size, 255.0);
     bool mark = u_right.w > 0.5 && i_look.y > 0.5;
 #ifdef REALISTIC
@@ -71,11 +66,10 @@ void main() {
     stem = TRUNK;
 #endif
     if (mark) { body = u_changed.rgb; stem = u_changed.rgb; }
-    v_body = body * (1.0 - haze);
-    v_stem = stem * (1.0 - haze);
+    v_body = vec4(body * (1.0 - haze), 1.0);
+    v_stem = vec4(stem * (1.0 - haze), 1.0);
     v_haze = haze_colour(dir) * haze;
-    v_sun = u_sun_rgb.rgb * (u_sun.w * sunlit_at(centre.xy));
-    v_sky = mix(u_horizon.rgb, u_zenith.rgb, 0.5) * u_sun_rgb.w;
+    v_axis.w = sunlit_at(centre.xy);
 #else
     vec3 body, stem;
     vec2 shade;                                          // the sunny half is lit, the other not
@@ -91,11 +85,10 @@ void main() {
     body *= tint; stem *= tint;
     if (mark) { body = u_changed.rgb; stem = u_changed.rgb; shade = vec2(1.0); }
     float k = 0.4 * haze;                                // fade(): the paper shows through
-    v_body = body * (1.0 - k);
-    v_stem = stem * (1.0 - k);
+    v_body = vec4(body * (1.0 - k), shade.x);
+    v_stem = vec4(stem * (1.0 - k), shade.y);
     v_haze = mix(PAPER, u_background.rgb, u_forward.w) * k;
-    v_lit = dot(u_right.xyz, u_sun.xyz);
-    v_shade = shade;
+    v_size.w = dot(u_right.xyz, u_sun.xyz);
     // symbols too small to carry an outline are marked (id + 64): the outline pass skips them
     float small = gl_PointSize < SMALL_PX ? 64.0 : 0.0;
     v_aux = aux_codes(33.0 + kind * 2.0 + small, -u_forward.xyz, cc.w);
