@@ -256,6 +256,34 @@ class DrawPlan:
                                      # padded to the 20-byte stride moderngl gives every indirect draw
     mesh_instances: int
     sprite_instances: int
+    bounds: tuple[int, int, int, int]   # x0, y0, x1, y1 (pixels, GL: y up, end exclusive):
+                                        # a rectangle holding every pixel the plan can draw
+
+
+#: Pixels the drawn geometry may reach beyond its boxes' projection: thinned sprites are drawn
+#: larger than their tree (up to the thinning size), and a margin for rounding.
+BOUNDS_PAD_PX = 2.0
+
+
+def screen_bounds(boxes: np.ndarray, cam: Camera, pad_px: float) -> tuple[int, int, int, int]:
+    """The pixel rectangle (GL: y up, end exclusive) holding the projection of the boxes (n, 6),
+    padded; the whole image where a box reaches behind the near plane (its projection is not
+    bounded there) or when there are none to draw."""
+    full = (0, 0, cam.width, cam.height)
+    if not len(boxes):
+        return full
+    lo, hi = boxes[:, :3], boxes[:, 3:]
+    corners = np.concatenate([np.stack([(hi if i & 1 else lo)[:, 0], (hi if i & 2 else lo)[:, 1],
+                                        (hi if i & 4 else lo)[:, 2]], -1) for i in range(8)])
+    clip = corners @ cam.view_projection[:, :3].T.astype(np.float64) + cam.view_projection[:, 3]
+    w = clip[:, 3]
+    if (w < cam.near).any():
+        return full
+    x = (clip[:, 0] / w * 0.5 + 0.5) * cam.width
+    y = (clip[:, 1] / w * 0.5 + 0.5) * cam.height
+    x0, x1 = int(max(np.floor(x.min() - pad_px), 0)), int(min(np.ceil(x.max() + pad_px), cam.width))
+    y0, y1 = int(max(np.floor(y.min() - pad_px), 0)), int(min(np.ceil(y.max() + pad_px), cam.height))
+    return (x0, y0, x1, y1) if x0 < x1 and y0 < y1 else (0, 0, 0, 0)
 
 
 def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, chunk_variants: np.ndarray,
@@ -310,8 +338,10 @@ def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, chunk
         sprites[name] = np.stack([share, zf + 1, start[far], zf, zf], -1).astype(np.uint32)
         n_mesh += int(c.sum())
         n_sprite += int(share.sum())
+    drawn = np.concatenate([chunk_boxes[idx], data.tile_boxes[torder[data.ranges[:, torder, 1].sum(axis=0) > 0]]])
+    bounds = screen_bounds(drawn, cam, thin_px + BOUNDS_PAD_PX)
     return DrawPlan(terrain=terrain, meshes=meshes, sprites=sprites,
-                    mesh_instances=n_mesh, sprite_instances=n_sprite)
+                    mesh_instances=n_mesh, sprite_instances=n_sprite, bounds=bounds)
 
 
 TERRAIN_WATER, TERRAIN_ALPINE = 1, 2

@@ -3,8 +3,8 @@ the generator invented.
 
 Two passes. The first draws flat, banded colours onto bare paper (the sky) in one texture and,
 into a second, per pixel the object id (land use, tree, building part), a coarse normal and the
-log depth. The second, a
-full-screen pass, inks outlines where the id changes (land-use borders, tree and house
+log depth. The second, a full-screen pass (cut to the rectangle that holds what was drawn),
+blends ink onto the colours where the id changes (land-use borders, tree and house
 silhouettes), where the depth jumps (ridges in front of valleys) and where the surface turns
 sharply (roof against wall).
 """
@@ -39,9 +39,8 @@ def _frame(width: int, height: int):
         for tex in (colour, aux):
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         depth = ctx.depth_renderbuffer((width, height))
-        out = ctx.texture((width, height), 4)         # reads back faster than a renderbuffer
         return {"gbuffer": ctx.framebuffer([colour, aux], depth), "colour": colour, "aux": aux,
-                "depth": depth, "out": out, "post": ctx.framebuffer([out]),
+                "depth": depth, "post": ctx.framebuffer([colour]),   # ink blended onto the colours
                 # to clear each attachment to its own value: the sky is bare paper
                 "paper": ctx.framebuffer([colour]), "far": ctx.framebuffer([aux]),
                 "near": ctx.framebuffer([], depth)}
@@ -91,10 +90,18 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
         staged.terrain_vao(prog).render_indirect(
             stage.command_buffer("terrain", terrain), moderngl.TRIANGLE_STRIP, count=len(terrain))
 
-    frame["post"].use()
-    ctx.disable(moderngl.DEPTH_TEST)
-    frame["colour"].use(3)
-    frame["aux"].use(4)
-    post = stage.program("sky.vert.glsl", "schematic_post.frag.glsl")
-    stage.sky_vao(post).render(moderngl.TRIANGLES, vertices=3)
+    # outlines: ink blended onto the colours, only over the rectangle that holds everything drawn
+    # (and one pixel left of and below it, which compares with its neighbours inside)
+    x0, y0, x1, y1 = plan.bounds
+    x0, y0 = max(x0 - 1, 0), max(y0 - 1, 0)
+    if x1 > x0 and y1 > y0:
+        frame["post"].use()
+        ctx.enable_only(moderngl.BLEND)
+        ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
+        frame["aux"].use(4)
+        post = stage.program("sky.vert.glsl", "schematic_post.frag.glsl")
+        stage.sky_vao(post).render(moderngl.TRIANGLES, vertices=3)
+        ctx.scissor = None
+        ctx.disable(moderngl.BLEND)
     return read_rgba(frame["post"], cam.width, cam.height)
