@@ -18,6 +18,7 @@ layout(std140) uniform View {
     vec4 u_changed;      // rgb of changed cells
     vec4 u_sunlight;     // rgb sunlight times light strength: light()'s factors, worked out once
     vec4 u_skylight;     // rgb sky light times ambient strength
+    vec4 u_sun_view;     // the sun's direction along camera right, up, forward (sprite normals)
 };
 
 uint hash_u(uint x) {

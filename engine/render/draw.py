@@ -31,8 +31,8 @@ THIN_FLOOR = 0.1
 #: whole 4 x 4 pixel blocks, so triangles much smaller than that waste most of their shading.
 TERRAIN_EDGE_PX = 8.0
 
-#: Size of the View uniform block: two mat4 and fourteen vec4.
-VIEW_BLOCK_BYTES = 4 * (2 * 16 + 14 * 4)
+#: Size of the View uniform block: two mat4 and fifteen vec4.
+VIEW_BLOCK_BYTES = 4 * (2 * 16 + 15 * 4)
 
 
 # --- shaders --------------------------------------------------------------------------------
@@ -218,6 +218,7 @@ def view_block(cam: Camera, light: Lighting, data: SceneData, *, highlight: bool
         *(v / 255 for v in CHANGED_RGB), 1.0,
         *(np.array(light.sun_rgb) * light.strength), 0.0,
         *((np.array(light.horizon) + np.array(light.zenith)) * 0.5 * ambient), 0.0,
+        float(cam.right @ light.sun), float(cam.up @ light.sun), float(cam.forward @ light.sun), 0.0,
     ]
     block = np.array(values, np.float32).tobytes()
     assert len(block) == VIEW_BLOCK_BYTES
