@@ -92,10 +92,16 @@ vec3 haze_colour(vec3 dir) {
     return mix(u_horizon.rgb + u_sun_rgb.rgb * 0.12 * s2 * s2 * s2, u_background.rgb, u_forward.w);
 }
 
-// 1 where the sun reaches the ground at p, 0 in the shadow of terrain, forest or houses
-uniform sampler2D u_shadow;
+// The ground's surface at p, one texture for one filtered fetch: the terrain normal's x and y
+// (0..1 for -1..1) at full resolution, whatever the mesh detail, and in b 1 where the sun
+// reaches the ground, 0 in the shadow of terrain, forest or houses.
+uniform sampler2D u_surface;
+vec4 surface_at(vec2 p) {
+    return textureLod(u_surface, vec2(p.x / (u_grid.y * u_grid.z), 1.0 - p.y / (u_grid.x * u_grid.z)), 0.0);
+}
+
 float sunlit_at(vec2 p) {
-    return textureLod(u_shadow, vec2(p.x / (u_grid.y * u_grid.z), 1.0 - p.y / (u_grid.x * u_grid.z)), 0.0).r;
+    return surface_at(p).b;
 }
 
 float haze_amount(float dist, float height_above_eye) {

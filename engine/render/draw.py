@@ -50,8 +50,8 @@ def shader_source(name: str, defines: tuple[str, ...] = ()) -> str:
 
 
 #: The texture unit of each sampler, the same in every program.
-TEXTURE_UNITS = {"u_heights": 0, "u_cells": 1, "u_normals": 2, "u_colour": 3, "u_aux": 4, "u_shadow": 5}
-#: Shadow maps (one per sun direction) kept per scene.
+TEXTURE_UNITS = {"u_heights": 0, "u_cells": 1, "u_surface": 2, "u_colour": 3, "u_aux": 4}
+#: Surface textures (normals and the shadow map of one sun direction) kept per scene.
 SHADOW_CACHE = 4
 
 
@@ -483,14 +483,18 @@ class StagedScene:
             self.vaos[key] = self.stage.ctx.vertex_array(prog, [], index_buffer=ibo, index_element_size=4)
         return self.vaos[key]
 
-    def shadow_texture(self, sun: np.ndarray):
-        """The scene's shadow map for this sun (computed once per direction, a few kept)."""
+    def surface_texture(self, sun: np.ndarray):
+        """The scene's surface texture for this sun (common.glsl surface_at(): normal x, y and
+        the shadow map, which every shader then gets with one filtered fetch); made once per
+        sun direction, a few kept."""
         import moderngl
         key = tuple(np.round(sun, 3))
         if key in self.shadows:
             self.shadows[key] = self.shadows.pop(key)
             return self.shadows[key]
-        tex = self.stage.ctx.texture((self.data.cols, self.data.rows), 1, sun_shadows(self.data, sun).tobytes())
+        surface = self.data.normals.copy()
+        surface[..., 2] = sun_shadows(self.data, sun)
+        tex = self.stage.ctx.texture((self.data.cols, self.data.rows), 4, surface)
         tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
         tex.repeat_x = tex.repeat_y = False
         self.shadows[key] = tex

@@ -55,7 +55,8 @@ const vec4 MARGIN[10] = vec4[10](
 void main() {
     vec2 p = v_world.xy;
     float fp = max(length(fwidth(p)), 1e-3);   // metres per pixel
-    vec3 n = terrain_normal(p);
+    vec4 surface = surface_at(p);
+    vec3 n = surface_normal(surface);
     float slope = 1.0 - n.z;                    // 0 flat .. ~0.3 at 45 degrees
     uvec4 cell = terrain_cell(p);
     uint lu = cell.r & 127u;
@@ -104,7 +105,7 @@ void main() {
 
     if (v_world.z < v_ground - 1.0) col = vec3(0.36, 0.30, 0.24);   // the landscape's cut edge
     col = mark ? u_changed.rgb : col;
-    col *= light(n, lu == 5u ? 0.75 : 1.0, sunlit_at(p));   // forest ground: a canopy, where sprites thin out
+    col *= light(n, lu == 5u ? 0.75 : 1.0, surface.b);   // forest ground: a canopy, where sprites thin out
 #ifdef TERRAIN_WATER
     col = mix(col, lake, mark ? 0.0 : wet);
 #endif

@@ -785,8 +785,6 @@ class GpuScene:
         self.heights = ctx.texture((data.cols, data.rows), 1, np.ascontiguousarray(data.heights), dtype="f4")
         self.heights.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.heights.repeat_x = self.heights.repeat_y = False
-        self.normals = ctx.texture((data.cols, data.rows), 4, np.ascontiguousarray(data.normals))
-        self.normals.repeat_x = self.normals.repeat_y = False
         self.cells = ctx.texture((data.cols, data.rows), 4, np.ascontiguousarray(data.cells), dtype="u1")
         self.cells.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.cells.repeat_x = self.cells.repeat_y = False
@@ -797,5 +795,5 @@ class GpuScene:
         self.nbytes = self.heights.size[0] * self.heights.size[1] * 8 + payload.nbytes
 
     def release(self):
-        for obj in (self.heights, self.normals, self.cells, self.instances, self.apron_vertices, self.apron_indices):
+        for obj in (self.heights, self.cells, self.instances, self.apron_vertices, self.apron_indices):
             obj.release()

@@ -66,8 +66,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     ctx.enable_only(moderngl.DEPTH_TEST | moderngl.PROGRAM_POINT_SIZE)
     ctx.depth_func = "<="
     staged.gpu.cells.use(1)
-    staged.gpu.normals.use(2)
-    staged.shadow_texture(light.sun).use(5)
+    staged.surface_texture(light.sun).use(2)
 
     mesh_prog = stage.program("instance.vert.glsl", "schematic_instance.frag.glsl")
     for g, name in enumerate(GROUPS):

@@ -8,7 +8,7 @@
 void main() {
     vec2 p = v_world.xy;
     float fp = max(length(fwidth(p)), 1e-3);
-    vec3 n = terrain_normal(p);
+    vec3 n = surface_normal(surface_at(p));
     uvec4 cell = terrain_cell(p);
     uint lu = cell.r & 127u;
     bool mark = u_right.w > 0.5 && (cell.r & 128u) != 0u;

@@ -2,7 +2,6 @@
 // texture fetch and every branch (both sides run) costs the whole screen.
 
 uniform usampler2D u_cells;   // land use | changed << 7, sub-land-use shown, parcel bits, edge distance
-uniform sampler2D u_normals;  // terrain normal x, y at full resolution, whatever the mesh detail
 
 in vec3 v_world;
 in float v_ground;
@@ -16,9 +15,9 @@ ivec2 cell_of(vec2 p) {
     return ivec2(c, r);
 }
 
-vec3 terrain_normal(vec2 p) {
-    vec2 uv = vec2(p.x / (u_grid.y * u_grid.z), 1.0 - p.y / (u_grid.x * u_grid.z));
-    vec2 n = texture(u_normals, uv).xy * 2.0 - 1.0;
+// the terrain normal of a surface_at() sample
+vec3 surface_normal(vec4 surface) {
+    vec2 n = surface.xy * 2.0 - 1.0;
     return vec3(n, sqrt(max(1.0 - dot(n, n), 0.0)));
 }
 
