@@ -5,8 +5,10 @@
 in vec3 a_pos;
 out vec3 v_world;
 out vec4 v_haze;
+flat out vec3 v_light;   // light on level ground: the same everywhere, worked out per vertex
 
 void main() {
+    v_light = light(vec3(0.0, 0.0, 1.0), 1.0, 1.0);
     v_world = a_pos;
     vec3 d = a_pos - u_eye.xyz;
     float dist = length(d);

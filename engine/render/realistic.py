@@ -73,7 +73,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     apron = stage.program("apron.vert.glsl", "realistic_apron.frag.glsl")
     staged.apron_vao(apron).render(moderngl.TRIANGLE_STRIP)
 
-    sky = stage.program("sky.vert.glsl", "realistic_sky.frag.glsl")
+    sky = stage.program("realistic_sky.vert.glsl", "realistic_sky.frag.glsl")
     stage.sky_vao(sky).render(moderngl.TRIANGLES, vertices=3)
 
     return read_rgba(fbo, cam.width, cam.height)
