@@ -1,12 +1,15 @@
 """What the GPU needs to draw one scenario of a landscape, built once and reused by every view.
 
-Two halves: :func:`build_scene` is numpy only (any thread) and makes a :class:`SceneData`;
-:class:`GpuScene` turns it into textures and buffers on the render thread.
+Two halves: :func:`build_scene` is numpy and numba only (any thread) and makes a
+:class:`SceneData`; :class:`GpuScene` turns it into textures and buffers on the render thread.
+The numba kernels are written for speed but give exactly what the numpy they replaced gave
+(the scene, and so the images, are the same byte for byte).
 
 * Terrain: the DEM as a float texture (the vertex shader reads heights by vertex id), a normal
-  map (relief per pixel whatever the mesh detail) and one cell texture (land use, the sub-land-
-  use shown, parcel boundaries, changed flag, distance to the patch edge). Water patches are
-  levelled to their lowest cell, so lakes lie flat.
+  map (relief per pixel whatever the mesh detail; on the GPU it shares one texture with the
+  shadow map of the view's sun, see draw.StagedScene.surface_texture) and one cell texture (land
+  use, the sub-land-use shown, parcel boundaries, changed flag, distance to the patch edge).
+  Water patches are levelled to their lowest cell, so lakes lie flat.
 * Instances: every tree, bush and building with its own size, colour variation and a random
   rank (for thinning far away), placed by a counter-based hash of (seed, cell, slot): a cell
   that did not change between scenarios gets the very same trees, so baseline and policy views
