@@ -16,6 +16,9 @@ layout(std140) uniform View {
     vec4 u_forward;      // camera forward (world), w 1 when a background colour replaces the sky
     vec4 u_background;   // rgb background colour
     vec4 u_changed;      // rgb of changed cells
+    vec4 u_sunlight;     // rgb sunlight times light strength: light()'s factors, worked out once
+    vec4 u_skylight;     // rgb sky light times ambient strength
+    vec4 u_sun_view;     // the sun's direction along camera right, up, forward (sprite normals)
 };
 
 uint hash_u(uint x) {
@@ -89,10 +92,16 @@ vec3 haze_colour(vec3 dir) {
     return mix(u_horizon.rgb + u_sun_rgb.rgb * 0.12 * s2 * s2 * s2, u_background.rgb, u_forward.w);
 }
 
-// 1 where the sun reaches the ground at p, 0 in the shadow of terrain, forest or houses
-uniform sampler2D u_shadow;
+// The ground's surface at p, one texture for one filtered fetch: the terrain normal's x and y
+// (0..1 for -1..1) at full resolution, whatever the mesh detail, and in b 1 where the sun
+// reaches the ground, 0 in the shadow of terrain, forest or houses.
+uniform sampler2D u_surface;
+vec4 surface_at(vec2 p) {
+    return textureLod(u_surface, vec2(p.x / (u_grid.y * u_grid.z), 1.0 - p.y / (u_grid.x * u_grid.z)), 0.0);
+}
+
 float sunlit_at(vec2 p) {
-    return textureLod(u_shadow, vec2(p.x / (u_grid.y * u_grid.z), 1.0 - p.y / (u_grid.x * u_grid.z)), 0.0).r;
+    return surface_at(p).b;
 }
 
 float haze_amount(float dist, float height_above_eye) {
@@ -103,7 +112,5 @@ float haze_amount(float dist, float height_above_eye) {
 
 // sun + sky light on a surface with normal n (world); sunlit 0 in shadow .. 1
 vec3 light(vec3 n, float occlusion, float sunlit) {
-    float diff = max(dot(n, u_sun.xyz), 0.0) * u_sun.w * sunlit;
-    vec3 sky = mix(u_horizon.rgb, u_zenith.rgb, 0.5) * (0.55 + 0.45 * n.z);
-    return u_sun_rgb.rgb * diff + sky * u_sun_rgb.w * occlusion;
+    return u_sunlight.rgb * (max(dot(n, u_sun.xyz), 0.0) * sunlit) + u_skylight.rgb * ((0.55 + 0.45 * n.z) * occlusion);
 }

@@ -31,8 +31,8 @@ THIN_FLOOR = 0.1
 #: whole 4 x 4 pixel blocks, so triangles much smaller than that waste most of their shading.
 TERRAIN_EDGE_PX = 8.0
 
-#: Size of the View uniform block: two mat4 and twelve vec4.
-VIEW_BLOCK_BYTES = 4 * (2 * 16 + 12 * 4)
+#: Size of the View uniform block: two mat4 and fifteen vec4.
+VIEW_BLOCK_BYTES = 4 * (2 * 16 + 15 * 4)
 
 
 # --- shaders --------------------------------------------------------------------------------
@@ -50,8 +50,8 @@ def shader_source(name: str, defines: tuple[str, ...] = ()) -> str:
 
 
 #: The texture unit of each sampler, the same in every program.
-TEXTURE_UNITS = {"u_heights": 0, "u_cells": 1, "u_normals": 2, "u_colour": 3, "u_aux": 4, "u_shadow": 5}
-#: Shadow maps (one per sun direction) kept per scene.
+TEXTURE_UNITS = {"u_heights": 0, "u_cells": 1, "u_surface": 2, "u_colour": 3, "u_aux": 4}
+#: Surface textures (normals and the shadow map of one sun direction) kept per scene.
 SHADOW_CACHE = 4
 
 
@@ -216,6 +216,9 @@ def view_block(cam: Camera, light: Lighting, data: SceneData, *, highlight: bool
         *cam.forward, 1.0 if background is not None else 0.0,
         *(background or (0.0, 0.0, 0.0)), 1.0,
         *(v / 255 for v in CHANGED_RGB), 1.0,
+        *(np.array(light.sun_rgb) * light.strength), 0.0,
+        *((np.array(light.horizon) + np.array(light.zenith)) * 0.5 * ambient), 0.0,
+        float(cam.right @ light.sun), float(cam.up @ light.sun), float(cam.forward @ light.sun), 0.0,
     ]
     block = np.array(values, np.float32).tobytes()
     assert len(block) == VIEW_BLOCK_BYTES
@@ -254,6 +257,34 @@ class DrawPlan:
                                      # padded to the 20-byte stride moderngl gives every indirect draw
     mesh_instances: int
     sprite_instances: int
+    bounds: tuple[int, int, int, int]   # x0, y0, x1, y1 (pixels, GL: y up, end exclusive):
+                                        # a rectangle holding every pixel the plan can draw
+
+
+#: Pixels the drawn geometry may reach beyond its boxes' projection: thinned sprites are drawn
+#: larger than their tree (up to the thinning size), and a margin for rounding.
+BOUNDS_PAD_PX = 2.0
+
+
+def screen_bounds(boxes: np.ndarray, cam: Camera, pad_px: float) -> tuple[int, int, int, int]:
+    """The pixel rectangle (GL: y up, end exclusive) holding the projection of the boxes (n, 6),
+    padded; the whole image where a box reaches behind the near plane (its projection is not
+    bounded there) or when there are none to draw."""
+    full = (0, 0, cam.width, cam.height)
+    if not len(boxes):
+        return full
+    lo, hi = boxes[:, :3], boxes[:, 3:]
+    corners = np.concatenate([np.stack([(hi if i & 1 else lo)[:, 0], (hi if i & 2 else lo)[:, 1],
+                                        (hi if i & 4 else lo)[:, 2]], -1) for i in range(8)])
+    clip = corners @ cam.view_projection[:, :3].T.astype(np.float64) + cam.view_projection[:, 3]
+    w = clip[:, 3]
+    if (w < cam.near).any():
+        return full
+    x = (clip[:, 0] / w * 0.5 + 0.5) * cam.width
+    y = (clip[:, 1] / w * 0.5 + 0.5) * cam.height
+    x0, x1 = int(max(np.floor(x.min() - pad_px), 0)), int(min(np.ceil(x.max() + pad_px), cam.width))
+    y0, y1 = int(max(np.floor(y.min() - pad_px), 0)), int(min(np.ceil(y.max() + pad_px), cam.height))
+    return (x0, y0, x1, y1) if x0 < x1 and y0 < y1 else (0, 0, 0, 0)
 
 
 def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, chunk_variants: np.ndarray,
@@ -308,8 +339,10 @@ def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, chunk
         sprites[name] = np.stack([share, zf + 1, start[far], zf, zf], -1).astype(np.uint32)
         n_mesh += int(c.sum())
         n_sprite += int(share.sum())
+    drawn = np.concatenate([chunk_boxes[idx], data.tile_boxes[torder[data.ranges[:, torder, 1].sum(axis=0) > 0]]])
+    bounds = screen_bounds(drawn, cam, thin_px + BOUNDS_PAD_PX)
     return DrawPlan(terrain=terrain, meshes=meshes, sprites=sprites,
-                    mesh_instances=n_mesh, sprite_instances=n_sprite)
+                    mesh_instances=n_mesh, sprite_instances=n_sprite, bounds=bounds)
 
 
 TERRAIN_WATER, TERRAIN_ALPINE = 1, 2
@@ -335,6 +368,15 @@ def chunk_boxes(data: SceneData, mesh: TerrainMesh) -> tuple[np.ndarray, np.ndar
         variants[i] = ((TERRAIN_WATER if (near == 9).any() else 0)
                        | (TERRAIN_ALPINE if h.max() > data.tree_line - 120 else 0))
     return boxes, variants
+
+
+def read_rgba(fbo, width: int, height: int) -> np.ndarray:
+    """The framebuffer's pixels as (height, width, 4) uint8, top row first (a view, no copy).
+
+    Four components, because reading three makes the driver repack every pixel (llvmpipe: ~4x
+    the time); the JPEG encoder takes RGBX as it is."""
+    data = fbo.read(components=4, alignment=1)
+    return np.frombuffer(data, np.uint8).reshape(height, width, 4)[::-1]
 
 
 # --- GL objects kept between views (render thread only) -------------------------------------
@@ -441,14 +483,18 @@ class StagedScene:
             self.vaos[key] = self.stage.ctx.vertex_array(prog, [], index_buffer=ibo, index_element_size=4)
         return self.vaos[key]
 
-    def shadow_texture(self, sun: np.ndarray):
-        """The scene's shadow map for this sun (computed once per direction, a few kept)."""
+    def surface_texture(self, sun: np.ndarray):
+        """The scene's surface texture for this sun (common.glsl surface_at(): normal x, y and
+        the shadow map, which every shader then gets with one filtered fetch); made once per
+        sun direction, a few kept."""
         import moderngl
         key = tuple(np.round(sun, 3))
         if key in self.shadows:
             self.shadows[key] = self.shadows.pop(key)
             return self.shadows[key]
-        tex = self.stage.ctx.texture((self.data.cols, self.data.rows), 1, sun_shadows(self.data, sun).tobytes())
+        surface = self.data.normals.copy()
+        surface[..., 2] = sun_shadows(self.data, sun)
+        tex = self.stage.ctx.texture((self.data.cols, self.data.rows), 4, surface)
         tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
         tex.repeat_x = tex.repeat_y = False
         self.shadows[key] = tex
