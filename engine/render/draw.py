@@ -350,6 +350,33 @@ TERRAIN_WATER, TERRAIN_ALPINE = 1, 2
 VARIANT_DEFINES = {TERRAIN_WATER: "TERRAIN_WATER", TERRAIN_ALPINE: "TERRAIN_ALPINE"}
 
 
+#: Sprite shape per instance kind, the same in both styles (sprite.vert.glsl defines).
+SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SHAPE_BUILDING",
+                "block": "SHAPE_BUILDING"}
+
+
+def draw_objects(stage: "Stage", staged: "StagedScene", plan: DrawPlan, style: str, thin_px: float,
+                 density: float) -> None:
+    """Trees and buildings of a view: near ones as instanced meshes, far ones as sprites, with
+    ``style``'s fragment shaders (``<style>_instance.frag.glsl``, ``<style>_sprite.frag.glsl``)."""
+    import moderngl
+
+    mesh_prog = stage.program("instance.vert.glsl", f"{style}_instance.frag.glsl")
+    for g, name in enumerate(GROUPS):
+        cmds = plan.meshes[name]
+        if len(cmds):
+            mesh_prog["u_group"].value = g
+            staged.mesh_vao(mesh_prog, name).render_indirect(
+                stage.command_buffer(f"mesh-{name}", cmds), moderngl.TRIANGLES, count=len(cmds))
+    for name, cmds in plan.sprites.items():
+        if len(cmds):
+            prog = stage.program("sprite.vert.glsl", f"{style}_sprite.frag.glsl", SPRITE_SHAPE[name], style.upper())
+            prog["u_thin"].value = thin_px
+            prog["u_density"].value = density
+            staged.sprite_vao(prog).render_indirect(
+                stage.command_buffer(f"sprites-{name}", cmds), moderngl.POINTS, count=len(cmds))
+
+
 def variant_defines(variant: int) -> tuple[str, ...]:
     return tuple(d for bit, d in VARIANT_DEFINES.items() if variant & bit)
 

@@ -11,15 +11,14 @@ import moderngl
 import numpy as np
 
 from .camera import Camera
-from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, read_rgba, variant_defines, view_block
+from .draw import (Lighting, Stage, StagedScene, draw_objects, plan_view, read_rgba, variant_defines,
+                   view_block)
 
 #: Sprites smaller than this (px) are thinned (fewer, larger): same cover, fewer points.
 THIN_PX = 10.0
 #: The sprite shape compiled for each instance group.
 #: The cover thinned sprites keep: the ground beneath is painted like a canopy.
 DENSITY = 0.5
-SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SHAPE_BUILDING",
-                "block": "SHAPE_BUILDING"}
 
 
 def _frame(width: int, height: int):
@@ -49,21 +48,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     staged.gpu.cells.use(1)
     staged.surface_texture(light.sun).use(2)
 
-    mesh_prog = stage.program("instance.vert.glsl", "realistic_instance.frag.glsl")
-    for g, name in enumerate(GROUPS):
-        cmds = plan.meshes[name]
-        if len(cmds):
-            mesh_prog["u_group"].value = g
-            staged.mesh_vao(mesh_prog, name).render_indirect(
-                stage.command_buffer(f"mesh-{name}", cmds), moderngl.TRIANGLES, count=len(cmds))
-
-    for name, cmds in plan.sprites.items():
-        if len(cmds):
-            prog = stage.program("sprite.vert.glsl", "realistic_sprite.frag.glsl", SPRITE_SHAPE[name], "REALISTIC")
-            prog["u_thin"].value = THIN_PX
-            prog["u_density"].value = DENSITY
-            staged.sprite_vao(prog).render_indirect(
-                stage.command_buffer(f"sprites-{name}", cmds), moderngl.POINTS, count=len(cmds))
+    draw_objects(stage, staged, plan, "realistic", THIN_PX, DENSITY)
 
     for variant, cmds in plan.terrain.items():
         prog = stage.program("terrain.vert.glsl", "realistic_terrain.frag.glsl", *variant_defines(variant))

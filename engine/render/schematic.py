@@ -14,14 +14,12 @@ import moderngl
 import numpy as np
 
 from .camera import Camera
-from .draw import GROUPS, Lighting, Stage, StagedScene, plan_view, read_rgba, view_block
+from .draw import Lighting, Stage, StagedScene, draw_objects, plan_view, read_rgba, view_block
 
 #: Fewer, larger symbols than the realistic style: an illustration does not count trees.
 THIN_PX = 11.0
 #: The cover thinned sprites keep: the ground beneath is painted like a canopy.
 DENSITY = 0.35
-SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SHAPE_BUILDING",
-                "block": "SHAPE_BUILDING"}
 
 #: The paper of the illustration (schematic_common.glsl): the sky, and what far things fade to.
 PAPER = (0.96, 0.95, 0.91)
@@ -68,20 +66,7 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     staged.gpu.cells.use(1)
     staged.surface_texture(light.sun).use(2)
 
-    mesh_prog = stage.program("instance.vert.glsl", "schematic_instance.frag.glsl")
-    for g, name in enumerate(GROUPS):
-        cmds = plan.meshes[name]
-        if len(cmds):
-            mesh_prog["u_group"].value = g
-            staged.mesh_vao(mesh_prog, name).render_indirect(
-                stage.command_buffer(f"mesh-{name}", cmds), moderngl.TRIANGLES, count=len(cmds))
-    for name, cmds in plan.sprites.items():
-        if len(cmds):
-            prog = stage.program("sprite.vert.glsl", "schematic_sprite.frag.glsl", SPRITE_SHAPE[name], "SCHEMATIC")
-            prog["u_thin"].value = THIN_PX
-            prog["u_density"].value = DENSITY
-            staged.sprite_vao(prog).render_indirect(
-                stage.command_buffer(f"sprites-{name}", cmds), moderngl.POINTS, count=len(cmds))
+    draw_objects(stage, staged, plan, "schematic", THIN_PX, DENSITY)
     staged.gpu.heights.use(0)
     terrain = np.concatenate(list(plan.terrain.values())) if plan.terrain else np.zeros((0, 5), np.uint32)
     if len(terrain):
