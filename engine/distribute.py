@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .landuse import BY_KEY, CODES, KEYS, SUB_BY_KEY
+from .landuse import CODES, KEYS, SUB_BY_KEY
 from .suitability import Characteristics, Suitability, neighbour_weight
 
 #: Priority order of the report's assumptions (section 3): water on the lowest ground;
@@ -528,7 +528,3 @@ def largest_remainder(shares: dict[str, float], total: int) -> dict[str, int]:
     for k in sorted(raw, key=lambda k: (-(raw[k] - counts[k]), list(shares).index(k)))[:left]:
         counts[k] += 1
     return counts
-
-
-def label_of(key: str) -> str:
-    return BY_KEY[key].label

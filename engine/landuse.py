@@ -71,11 +71,6 @@ def palette() -> np.ndarray:
     return lut
 
 
-def change_code(from_code: int, to_code: int) -> int:
-    """The value of a changes-grid cell: 0 unchanged, else ``from * 10 + to``."""
-    return 0 if from_code == to_code else from_code * 10 + to_code
-
-
 # --- SIAT sub-land-uses ---------------------------------------------------------------------
 # The CAPRI crop acreages and EFISCEN forest types of the report's section 3, each mapped to the
 # land use it belongs to (Eurostat crop classification: fodder crops, set-aside and fallow are

@@ -15,7 +15,7 @@ import numpy as np
 
 from .distribute import FREE, block_seeds, candidate_cells, grow, patch_quotas, place, seed_noise
 from .suitability import neighbour_weight
-from .landuse import BY_CODE, CODES, KEYS
+from .landuse import CODES, KEYS
 
 #: For each land use that loses cells, where they most likely go, most likely first.
 CONVERSIONS: dict[str, tuple[str, ...]] = {
@@ -124,7 +124,3 @@ def derive_policy(base_lu: np.ndarray, counts: dict[str, int], suit, plan, rng: 
     assert not (lu == FREE).any(), "every released cell is taken by an increasing land use"
     changes = np.where(lu != base_lu, base_lu * 10 + lu, 0).astype(np.uint8)
     return lu, changes, transitions
-
-
-def describe_change(code: int) -> str:
-    return f"{BY_CODE[code // 10].key} -> {BY_CODE[code % 10].key}"

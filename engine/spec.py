@@ -30,7 +30,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from . import __version__
 from .errors import SpecError
-from .landuse import KEYS, SIAT_SUB_PARENT, SUB_BY_KEY
+from .landuse import KEYS, SIAT_SUB_PARENT
 
 # --- Elevation classes ----------------------------------------------------------------------
 #: Metre ranges of the report's five elevation classes. The report gives none; these are the

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 from scipy.ndimage import distance_transform_edt
 
-from .landuse import CODES, KEYS
+from .landuse import KEYS
 from .spec import CHARACTERISTICS
 from .terrain import fbm
 
@@ -155,16 +155,6 @@ def characteristics(dem: np.ndarray, slope: np.ndarray, centres: np.ndarray, cel
                            dem.astype(np.float32), site)
 
 
-def linear_map(values: np.ndarray, direction: int) -> np.ndarray:
-    """Axiom 1: map a characteristic over all cells onto [0, 1/k]; min -> 1/k for
-    direction -1 (less is better), max -> 1/k for direction +1."""
-    lo, hi = float(values.min()), float(values.max())
-    if hi <= lo:
-        return np.full(values.shape, 1.0 / K, np.float32)
-    t = (values - np.float32(lo)) * np.float32(1.0 / ((hi - lo) * K))
-    return t if direction > 0 else np.float32(1.0 / K) - t
-
-
 class Suitability:
     """Static suitability per land use (Definition 4 without the neighbour term, which
     changes as land uses are placed), computed once per landscape and shared by the
@@ -212,30 +202,3 @@ def _weighted_sum(d, s, h, e, site, jitter, coef):
 def neighbour_weight(weights: dict[str, float]) -> float:
     """Suitability added per same-use range-one neighbour (S maps 0..8 onto [0, 1/k])."""
     return weights["neighbours"] / (8.0 * K)
-
-
-@njit(cache=True)
-def count_neighbours(landuse, code):
-    """Range-one Moore neighbours of each cell that hold ``code``."""
-    rows, cols = landuse.shape
-    out = np.zeros((rows, cols), np.uint8)
-    for r in range(rows):
-        for c in range(cols):
-            m = 0
-            for dr in range(-1, 2):
-                rr = r + dr
-                if rr < 0 or rr >= rows:
-                    continue
-                for dc in range(-1, 2):
-                    cc = c + dc
-                    if (dr != 0 or dc != 0) and 0 <= cc < cols and landuse[rr, cc] == code:
-                        m += 1
-            out[r, c] = m
-    return out
-
-
-def total_suitability(suit: Suitability, key: str, landuse: np.ndarray) -> np.ndarray:
-    """Definition 4 in full, for land use ``key`` on the map ``landuse``."""
-    nb = count_neighbours(landuse, np.uint8(CODES[key])).astype(np.float32)
-    w = np.float32(neighbour_weight(suit.controllers[key]))
-    return suit.static(key) + w * nb

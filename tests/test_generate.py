@@ -6,9 +6,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from engine.landscape import generate
 from engine.landuse import CODES, KEYS
 from engine.spec import parse_spec
-from engine.suitability import count_neighbours
 
-from landscapes import PRESETS, preset_landscape
+from landscapes import PRESETS, count_neighbours, preset_landscape
 
 
 def counts(lu):

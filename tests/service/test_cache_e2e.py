@@ -2,7 +2,6 @@
 import io
 import re
 import threading
-from pathlib import Path
 
 import httpx
 import pytest

@@ -2,7 +2,6 @@
 import io
 import xml.etree.ElementTree as ET
 
-import numpy as np
 import pytest
 from PIL import Image
 
