@@ -45,6 +45,7 @@ class LandscapeStore:
         self._lock = threading.Lock()
         self._flights: dict[str, Future] = {}
         self._pending: dict[str, Future] = {}  # renders under way, by view key
+        self._abandoned: set[str] = set()  # renders whose request gave up (Busy): they cache themselves
         self._renders = ThreadPoolExecutor(max_workers=2, thread_name_prefix="view")
 
     # --- specs and ids ----------------------------------------------------------------------
@@ -182,14 +183,21 @@ class LandscapeStore:
         try:
             return future.result(timeout=self.render_timeout_s)
         except FutureTimeout:
+            with self._lock:
+                if future.done():  # finished just now: ours after all (its callback won't cache it)
+                    return future.result()
+                self._abandoned.add(key)
             raise Busy(f"the view is still rendering after {self.render_timeout_s:g} s; "
                        "retry shortly", retry_after_s=max(1, int(self.render_timeout_s / 2))) from None
 
     def _landed(self, key: str, future: Future) -> None:
-        """A render is done: into the cache (also when no request waits for it any more)."""
+        """A render is done. If its request gave up waiting, it goes into the cache here; else
+        the request's get_or_create caches it (once: a second write would be wasted I/O)."""
         with self._lock:
             self._pending.pop(key, None)
-        if not future.cancelled() and future.exception() is None:
+            abandoned = key in self._abandoned
+            self._abandoned.discard(key)
+        if abandoned and not future.cancelled() and future.exception() is None:
             self.cache.put(key, future.result())
 
     def close(self) -> None:
