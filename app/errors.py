@@ -37,9 +37,18 @@ def headers_for(exc: EngineError) -> dict[str, str]:
 
 
 def validation_problems(errors: list[dict]) -> list[tuple[str, str]]:
-    """FastAPI/pydantic request errors as (field, rule): 'query.width', 'body.n', ..."""
+    """FastAPI/pydantic request errors as (field, rule), the field named as the client wrote it
+    ('width', 'style'), as the engine's own errors name it; the request body is 'body'."""
     out = []
     for err in errors:
         loc = [str(p) for p in err.get("loc", ())]
-        out.append((".".join(loc), str(err.get("msg", "invalid")).removeprefix("Value error, ")))
+        if err.get("type") == "json_invalid":
+            loc = ["body"]  # its second part is a character position, not a field
+        elif len(loc) > 1 and loc[0] in ("query", "path", "header", "cookie", "body"):
+            loc = loc[1:]
+        rule = str(err.get("msg", "invalid")).removeprefix("Value error, ")
+        detail = (err.get("ctx") or {}).get("error")
+        if err.get("type") == "json_invalid" and detail:
+            rule = f"{rule}: {detail}"
+        out.append((".".join(loc) or "request", rule))
     return out

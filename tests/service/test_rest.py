@@ -114,7 +114,7 @@ def problems(r):
     ("/api/v1/landscapes/DE14/grids/nope.asc", {}, 404, None),
     ("/api/v1/landscapes/DE14/grids/dem.xyz", {}, 404, None),
     ("/api/v1/landscapes/DE14/views/baseline.jpg", {"width": 5000}, 422, "width"),
-    ("/api/v1/landscapes/DE14/views/baseline.jpg", {"width": "wide"}, 422, "query.width"),
+    ("/api/v1/landscapes/DE14/views/baseline.jpg", {"width": "wide"}, 422, "width"),
     ("/api/v1/landscapes/DE14/views/baseline.jpg", {"pitch": 91}, 422, "pitch"),
     ("/api/v1/landscapes/DE14/views/baseline.jpg", {"aov": 180}, 422, "aov"),
     ("/api/v1/landscapes/DE14/views/baseline.jpg", {"distance": -1}, 422, "distance"),
@@ -122,7 +122,7 @@ def problems(r):
     ("/api/v1/landscapes/DE14/views/baseline.jpg", {"datetime": "yesterday"}, 422, "datetime"),
     ("/api/v1/landscapes/DE14/views/baseline.jpg", {"poi": "1,2,3,4"}, 422, "poi"),
     ("/api/v1/landscapes/DE14/views/baseline.jpg", {"poi": "99999,1"}, 422, "poi.x"),
-    ("/api/v1/landscapes/DE14/views/baseline.jpg", {"style": "oil"}, 422, "query.style"),
+    ("/api/v1/landscapes/DE14/views/baseline.jpg", {"style": "oil"}, 422, "style"),
     ("/api/v1/landscapes/DE14/views/baseline.jpg", {"background": "blue"}, 422, "background"),
 ])
 def test_bad_requests_name_field_and_rule(client, path, params, status, field):
@@ -190,3 +190,11 @@ def test_request_id_kept_or_made(client):
     r = client.get("/healthz", headers={"X-Request-ID": "abc123"})
     assert r.headers["x-request-id"] == "abc123"
     assert len(client.get("/healthz").headers["x-request-id"]) == 32
+
+
+@pytest.mark.parametrize("content, rule", [
+    (b"nonsense", "JSON decode error"), (b"[1, 2]", "dictionary"), (b"", "required")])
+def test_a_body_that_is_not_a_spec_object_is_422_naming_the_body(client, content, rule):
+    r = client.post("/api/v1/landscapes", content=content, headers={"Content-Type": "application/json"})
+    assert r.status_code == 422, r.text
+    assert any(f == "body" and rule in r_ for f, r_ in problems(r)), r.json()
