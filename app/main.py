@@ -52,26 +52,19 @@ def build_store(settings: Settings, metrics: Metrics | None = None) -> Landscape
 
 def warm(store: LandscapeStore) -> None:
     """Load the compiled kernels, start EGL and compile both styles' shaders (a tiny view
-    each), so that the first request pays for none of it. The GL side runs beside numba's."""
-    from concurrent.futures import ThreadPoolExecutor
-
+    each), so that the first request pays for none of it. One after the other: both hold the
+    GIL, and a thread for the GL side made the warm-up slower, not faster."""
     from engine.landscape import generate
     from engine.spec import preset_spec
 
-    def gl() -> None:
-        try:
-            from engine import render
-            render.start()
-            tiny = generate(preset_spec("MT00", n=5))
-            for style in ("realistic", "schematic"):
-                render.render_view(tiny, "baseline", render.ViewParams.parse({"style": style, "width": 32, "height": 24}))
-        except EngineError as e:  # no EGL here: grids still work; /readyz says so
-            log.warning("render unavailable: %s", e)
-
-    with ThreadPoolExecutor(1) as pool:
-        gl_done = pool.submit(gl)
-        generate(preset_spec("DE14", n=6))
-        gl_done.result()
+    tiny = generate(preset_spec("MT00", n=5))
+    try:
+        from engine import render
+        render.start()
+        for style in ("realistic", "schematic"):
+            render.render_view(tiny, "baseline", render.ViewParams.parse({"style": style, "width": 32, "height": 24}))
+    except EngineError as e:  # no EGL here: grids still work; /readyz says so
+        log.warning("render unavailable: %s", e)
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

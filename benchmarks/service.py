@@ -29,6 +29,7 @@ from pathlib import Path
 import httpx
 
 ROOT = Path(__file__).resolve().parents[1]
+COLD_RUNS = 5
 
 
 def emit(name: str, median_ms: float, runs: int, **extra) -> None:
@@ -83,14 +84,18 @@ SOAP = """<?xml version="1.0" encoding="utf-8"?><SOAP-ENV:Envelope xmlns:SOAP-EN
 
 def main() -> None:
     tmp = tempfile.mkdtemp(prefix="siat-bench-")
-    # cold start: a fresh process on an empty cache, to the first view's bytes
-    proc, url, t0 = start_server(os.path.join(tmp, "cold"))
-    first = httpx.get(url + "/api/v1/landscapes/DE14/views/baseline.jpg", timeout=60)
-    cold = (time.perf_counter() - t0) * 1e3
-    assert first.status_code == 200
-    emit("cold_start_first_view", cold, 1, budget_ms=2000.0)
-    proc.terminate()
-    proc.wait()
+    # cold start: a fresh process on an empty cache, to the first view's bytes; the median of
+    # a few, since one start on a shared 2-core VM varies by +-0.3 s (disk cache, neighbours)
+    colds = []
+    for i in range(COLD_RUNS):
+        proc, url, t0 = start_server(os.path.join(tmp, f"cold{i}"))
+        first = httpx.get(url + "/api/v1/landscapes/DE14/views/baseline.jpg", timeout=60)
+        colds.append((time.perf_counter() - t0) * 1e3)
+        assert first.status_code == 200
+        proc.terminate()
+        proc.wait()
+    emit("cold_start_first_view", statistics.median(colds), COLD_RUNS, min_ms=round(min(colds), 1),
+         max_ms=round(max(colds), 1), budget_ms=2000.0)
 
     proc, url, _ = start_server(os.path.join(tmp, "warm"))
     try:
