@@ -7,7 +7,7 @@ import httpx
 import pytest
 from PIL import Image
 
-from conftest import Server
+from servers import Server
 
 
 @pytest.fixture(scope="module")
