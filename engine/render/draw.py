@@ -288,7 +288,7 @@ def screen_bounds(boxes: np.ndarray, cam: Camera, pad_px: float) -> tuple[int, i
 
 
 def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, chunk_variants: np.ndarray,
-              cam: Camera, thin_px: float, density: float) -> DrawPlan:
+              cam: Camera, thin_px: float, density: float, mesh_budget: dict[str, int] = MESH_BUDGET) -> DrawPlan:
     """Cull and choose detail for one view; commands sorted near to far (early depth test).
 
     Far tiles draw only the share of their sprites that the sprite shader would keep at the
@@ -326,7 +326,7 @@ def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, chunk
         start, cnt = data.ranges[g, torder, 0], data.ranges[g, torder, 1]
         proj = data.tile_max_height[g, torder] * focal / tdist[torder]
         near = (proj >= MESH_FROM_PX[name]) & (cnt > 0)
-        near &= np.cumsum(np.where(near, cnt, 0)) <= MESH_BUDGET[name]
+        near &= np.cumsum(np.where(near, cnt, 0)) <= mesh_budget[name]
         n_index = len(unit[name][1])
         s, c = start[near], cnt[near]
         zz = np.zeros_like(s)

@@ -14,12 +14,16 @@ import moderngl
 import numpy as np
 
 from .camera import Camera
-from .draw import Lighting, Stage, StagedScene, draw_objects, plan_view, read_rgba, view_block
+from .draw import MESH_BUDGET, Lighting, Stage, StagedScene, draw_objects, plan_view, read_rgba, view_block
 
 #: Fewer, larger symbols than the realistic style: an illustration does not count trees.
 THIN_PX = 11.0
 #: The cover thinned sprites keep: the ground beneath is painted like a canopy.
 DENSITY = 0.35
+#: A quarter of the realistic style's mesh trees (buildings keep theirs: a house as a sprite
+#: loses its outline): tree symbols need no more, and with the observer among trees the
+#: meshes cost llvmpipe most of the view.
+SCHEMATIC_MESH_BUDGET = {name: n // 4 if name in ("conifer", "broadleaf") else n for name, n in MESH_BUDGET.items()}
 
 #: The paper of the illustration (schematic_common.glsl): the sky, and what far things fade to.
 PAPER = (0.96, 0.95, 0.91)
@@ -53,7 +57,8 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background,
                                visibility=20000.0))
     stage.ubo.bind_to_uniform_block(0)
-    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, staged.chunk_variants, cam, THIN_PX, DENSITY)
+    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, staged.chunk_variants, cam, THIN_PX, DENSITY,
+                     SCHEMATIC_MESH_BUDGET)
 
     frame["paper"].clear(*(background or PAPER), 1.0)
     frame["far"].clear(0.0, 0.0, 1.0, 1.0)           # id 0, farthest depth
