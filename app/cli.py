@@ -32,6 +32,8 @@ def load_spec(region: str | None, spec_file: Path | None, seed: int | None, n: i
         data = json.loads(spec_file.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise SpecError(("--spec", f"{spec_file}: no such file")) from None
+    except OSError as e:
+        raise SpecError(("--spec", f"{spec_file}: cannot read it ({e.strerror or e})")) from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise SpecError(("--spec", f"{spec_file}: not valid JSON ({e})")) from None
     if not isinstance(data, dict):
@@ -41,6 +43,19 @@ def load_spec(region: str | None, spec_file: Path | None, seed: int | None, n: i
     if n is not None:
         data["n"] = n
     return parse_spec(data)
+
+
+def _out_dir(out: Path, option: str = "--out") -> Path:
+    """Make the output directory now, before any work: a bad one is a clear error up front."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise InputError((option, f"{out} exists and is not a directory")) from None
+    except OSError as e:
+        raise InputError((option, f"{out}: cannot create it ({e.strerror or e})")) from None
+    if not os.access(out, os.W_OK):
+        raise InputError((option, f"{out}: not writable"))
+    return out
 
 
 def _external(dem: Path | None, landuse: Path | None):
@@ -72,6 +87,9 @@ def generate(
             raise SpecError(("--seeds", "give --region, --spec or --all-presets with --seeds"))
         seed_list = _seed_list(seeds) if seeds else [seed]
         jobs = [(r or region, s) for r in regions for s in seed_list]
+        if not jobs:
+            raise SpecError(("--seeds", "give at least one seed"))
+        _out_dir(out)
         with typer.progressbar(jobs, label="generating", file=sys.stderr) as bar:
             for r, s in bar:
                 sp = load_spec(r, None if r else spec, s, n)
@@ -79,7 +97,9 @@ def generate(
         typer.echo(f"wrote {len(jobs)} landscapes under {out}")
         return
     sp = load_spec(region, spec, seed, n)
-    ls = make(sp, _external(dem, landuse))
+    external = _external(dem, landuse)
+    _out_dir(out)
+    ls = make(sp, external)
     write_all(ls, out)
     for w in ls.report["warnings"] + ls.report["relaxations"]:
         typer.echo(f"note: {w}", err=True)
@@ -117,6 +137,8 @@ def render(
     formats = {"jpg": "jpeg", "jpeg": "jpeg", "png": "png"}
     if suffix not in formats:
         raise InputError(("--out", "must end in .jpg, .jpeg or .png"))
+    if out.is_dir():
+        raise InputError(("--out", f"{out} is a directory; give an image file name"))
     given = {"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov, "roll": roll,
              "width": width, "height": height, "datetime": datetime, "quality": quality,
              "highlight": highlight, "legend": legend, "format": formats[suffix]}
@@ -128,8 +150,8 @@ def render(
     if scenario not in sp.scenarios:
         from engine.errors import NotFoundError
         raise NotFoundError(f"--scenario: {scenario!r} is not in the spec; it has {', '.join(sp.scenarios)}")
+    _out_dir(out.parent)
     data = render_view(make(sp), scenario, params)
-    out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(out, data)
     typer.echo(f"wrote {out} ({params.width} x {params.height}, {params.style}, {scenario})")
 
@@ -333,6 +355,10 @@ def main() -> None:
         app()
     except EngineError as e:
         typer.echo(f"error: {e}", err=True)
+        sys.exit(2)
+    except OSError as e:  # a file the command had to read or write (disk full, permissions...)
+        where = f"{e.filename}: " if e.filename else ""
+        typer.echo(f"error: {where}{e.strerror or e}", err=True)
         sys.exit(2)
 
 

@@ -172,9 +172,32 @@ def read_grid(path: str | os.PathLike) -> tuple[np.ndarray, Header]:
         text = path.read_text(encoding="ascii", errors="strict")
     except FileNotFoundError:
         raise GridError((str(path), "no such file")) from None
-    except (UnicodeDecodeError, OSError) as e:
-        raise GridError((str(path), f"cannot read as ASCII text: {e}")) from None
+    except UnicodeDecodeError:
+        raise GridError((str(path), "not an ESRI ASCII grid (binary or non-ASCII bytes); GeoTIFF "
+                                    "and others: gdal_translate -of AAIGrid")) from None
+    except OSError as e:
+        raise GridError((str(path), f"cannot read: {e.strerror or e}")) from None
+    _check_prj(path.with_suffix(".prj"))
     return parse_ascii(text, path.name)
+
+
+def _check_prj(prj: Path) -> None:
+    """A grid's .prj sidecar, where it has one, must say ETRS89-LAEA: grids are written with
+    that .prj and their corners kept, so another CRS would be silently mislabelled."""
+    if not prj.is_file():
+        return  # no sidecar: EPSG:3035 assumed, as the README says
+    import rasterio
+    from rasterio.crs import CRS
+    from rasterio.errors import CRSError
+    try:
+        with rasterio.Env():  # GDAL's complaints go to logging, not straight onto stderr
+            crs = CRS.from_wkt(prj.read_text(encoding="utf-8", errors="replace"))
+    except CRSError as e:
+        raise GridError((str(prj), f"not a WKT coordinate reference system ({e})")) from None
+    if crs != CRS.from_epsg(3035):
+        name = crs.to_string() if crs.to_epsg() else crs.to_wkt().split('"')[1]
+        raise GridError((str(prj), f"the grid is in {name}; external grids must be in ETRS89-LAEA "
+                                   "(EPSG:3035): gdalwarp -t_srs EPSG:3035 -of AAIGrid"))
 
 
 def to_geotiff(values: np.ndarray, header: Header, decimals: int | None = None) -> bytes:

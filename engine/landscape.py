@@ -88,6 +88,9 @@ class ExternalGrids:
         return h.digest()
 
 
+#: What an external DEM may hold (m): Earth's range, with a margin; anything beyond is not metres.
+MIN_ELEVATION, MAX_ELEVATION = -11000.0, 9000.0
+
 #: Independent random streams per stage, so that changing one stage never shifts another.
 _STAGES = {"terrain": 1, "centres": 2, "baseline": 3, "subs": 4, "policy": 5, "site": 6, "jitter": 7}
 #: Random part of static suitability: ragged, natural patch edges, and no ties.
@@ -180,6 +183,9 @@ def _terrain(plan, external: ExternalGrids, notes: list[str]):
     values, header = external.dem
     if np.isnan(values).any():
         raise GridError(("dem", "NODATA cells: every cell needs an elevation"))
+    if not np.isfinite(values).all() or values.min() < MIN_ELEVATION or values.max() > MAX_ELEVATION:
+        raise GridError(("dem", f"elevations must be finite metres between {MIN_ELEVATION:g} and "
+                                f"{MAX_ELEVATION:g}; this grid has {float(values.min()):g} .. {float(values.max()):g}"))
     if plan.spec.elevation is not None:
         notes.append("elevation: taken from the DEM grid; the spec's elevation shares are ignored")
     notes.append(f"dem: external grid of {header.nrows} x {header.ncols} cells of {header.cellsize:g} m")
@@ -235,7 +241,7 @@ def build_report(ls: Landscape, plan, notes: list[str], warnings: list[str]) -> 
     cells = ls.dem.size
     return {
         "generator": "3DLG", "version": __version__, "id": ls.key,
-        "region": spec.region, "name": spec.name, "seed": spec.seed, "n": spec.n,
+        "region": spec.region, "name": spec.name, "seed": spec.seed, "n": _n_of(ls.dem.shape),
         "shape": list(ls.dem.shape), "cellsize": ls.cellsize,
         "crs": "EPSG:3035", "xllcorner": ls.xll, "yllcorner": ls.yll,
         "location": {"lat": ls.lat, "lon": ls.lon},
@@ -270,6 +276,13 @@ def build_report(ls: Landscape, plan, notes: list[str], warnings: list[str]) -> 
         "notes": [n for n in notes if not ("normalised" in n or "mapped onto" in n)],
         "warnings": warnings,
     }
+
+
+def _n_of(shape: tuple[int, int]) -> int | None:
+    """n of a (2^n+1)^2 grid; None for an external grid of another shape."""
+    rows, cols = shape
+    n = (rows - 1).bit_length() - 1
+    return n if rows == cols and rows == 2 ** n + 1 else None
 
 
 def _sub_counts(sub: np.ndarray) -> dict[str, int]:

@@ -154,3 +154,50 @@ def test_render_errors(tmp_path, args, words):
 def test_render_refuses_unknown_format(tmp_path):
     r = run("render", "--region", "DE14", "--out", str(tmp_path / "v.gif"))
     assert r.returncode == 2 and "--out" in r.stderr
+
+
+def test_output_and_input_paths_that_cannot_work_are_clear_errors_before_any_work(tmp_path):
+    (tmp_path / "afile").write_text("x")
+    cases = [
+        (["generate", "--region", "MT00", "--n", "5", "--out", str(tmp_path / "afile")], "not a directory"),
+        (["generate", "--region", "MT00", "--n", "5", "--out", str(tmp_path / "afile" / "sub")], "cannot create"),
+        (["generate", "--spec", str(tmp_path), "--out", str(tmp_path / "o")], "--spec"),
+        (["render", "--region", "MT00", "--n", "5", "--out", str(tmp_path / "afile" / "v.png")], "not a directory"),
+        (["generate", "--region", "MT00", "--seeds", ",", "--out", str(tmp_path / "o")], "--seeds"),
+    ]
+    for args, words in cases:
+        r = run(*args)
+        assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
+
+
+def _grid_text(values, fmt="{:.2f}") -> str:
+    rows, cols = values.shape
+    head = f"ncols {cols}\nnrows {rows}\nxllcorner 4300000\nyllcorner 2900000\ncellsize 20\nNODATA_value -9999\n"
+    return head + "\n".join(" ".join(fmt.format(v) for v in row) for row in values)
+
+
+def test_external_dem_must_be_finite_metres_in_epsg_3035(tmp_path):
+    from rasterio.crs import CRS
+    spec = tmp_path / "s.json"
+    spec.write_text(json.dumps({"region": "E", "scenarios": {"baseline": {"forest": 1, **{
+        k: 0 for k in CODES if k != "forest"}}}}))
+    dem = 200 + np.arange(33 * 33, dtype=float).reshape(33, 33) / 10
+
+    def generate_with(values, prj=None):
+        (tmp_path / "dem.asc").write_text(_grid_text(values))
+        if prj is None:
+            (tmp_path / "dem.prj").unlink(missing_ok=True)
+        else:
+            (tmp_path / "dem.prj").write_text(prj)
+        return run("generate", "--spec", str(spec), "--dem", str(tmp_path / "dem.asc"), "--out", str(tmp_path / "o"))
+
+    bad = dem.copy()
+    bad[3, 4] = np.inf
+    r = generate_with(bad)
+    assert r.returncode == 2 and "dem" in r.stderr and "finite" in r.stderr, r.stderr
+    r = generate_with(dem, CRS.from_epsg(32632).to_wkt())
+    assert r.returncode == 2 and "EPSG:32632" in r.stderr and "EPSG:3035" in r.stderr, r.stderr
+    r = generate_with(dem, CRS.from_epsg(3035).to_wkt())
+    assert r.returncode == 0, r.stderr
+    report = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert report["n"] == 5 and report["shape"] == [33, 33]
