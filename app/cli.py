@@ -149,7 +149,8 @@ def render(
     sp = load_spec(region, spec, seed, n)
     if scenario not in sp.scenarios:
         from engine.errors import NotFoundError
-        raise NotFoundError(f"--scenario: {scenario!r} is not in the spec; it has {', '.join(sp.scenarios)}")
+        raise NotFoundError(f"--scenario: {scenario!r} is not in the spec; it has {', '.join(sp.scenarios)}",
+                            "--scenario")
     _out_dir(out.parent)
     data = render_view(make(sp), scenario, params)
     atomic_write(out, data)

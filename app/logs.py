@@ -23,5 +23,7 @@ def configure(json_lines: bool, level: str) -> None:
     root = logging.getLogger()
     root.handlers[:] = [handler]
     root.setLevel(level.upper())
-    for name in ("uvicorn.access",):  # our own request lines replace uvicorn's
+    # our own request lines replace uvicorn's; spyne logs every Client fault (bad input, already
+    # in the request line's status) at ERROR with a traceback
+    for name in ("uvicorn.access", "spyne.application.client"):
         logging.getLogger(name).disabled = True

@@ -21,7 +21,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException
 
 from engine.cache import build_cache
-from engine.errors import EngineError, InputError
+from engine.errors import Busy, EngineError, InputError
 from engine.store import LandscapeStore
 
 from . import errors
@@ -101,7 +101,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.exception_handler(EngineError)
     async def engine_error(request: Request, exc: EngineError):
         status = errors.status_for(exc)
-        if status >= 500:
+        if isinstance(exc, Busy):
+            log.warning("busy: %s", exc)
+        elif status >= 500:
             log.error("engine error", exc_info=exc)
         return JSONResponse(errors.body(exc, status), status_code=status, headers=errors.headers_for(exc))
 
@@ -112,8 +114,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.exception_handler(HTTPException)
     async def http_error(request: Request, exc: HTTPException):
-        return JSONResponse({"error": "HTTPException", "status": exc.status_code, "message": str(exc.detail),
-                             "problems": []}, status_code=exc.status_code, headers=exc.headers)
+        message = str(exc.detail)
+        problems = []
+        if exc.status_code == 400 and "body" in message:  # FastAPI: nested too deeply, bad charset...
+            message = "request body: could not be parsed (not JSON in the declared charset, or nested too deeply)"
+            problems = [{"field": "body", "rule": message}]
+        return JSONResponse({"error": "HTTPException", "status": exc.status_code, "message": message,
+                             "problems": problems}, status_code=exc.status_code, headers=exc.headers)
 
     @app.exception_handler(Exception)
     async def unexpected(request: Request, exc: Exception):
@@ -121,7 +128,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return JSONResponse({"error": "InternalError", "status": 500, "message": "internal error", "problems": []},
                             status_code=500)
 
-    return RequestContext(CacheFront(BodyLimit(SoapRoute(app, app.state.soap), settings.max_body_bytes), app), app)
+    return RequestContext(HeadAsGet(CacheFront(BodyLimit(SoapRoute(app, app.state.soap), settings.max_body_bytes),
+                                               app)), app)
 
 
 class _Deferred:
@@ -168,19 +176,26 @@ class BodyLimit:
         length = dict(scope["headers"]).get(b"content-length")
         if length is not None and length.isdigit() and int(length) > self.limit:
             return await self._refuse(scope, receive, send)
-        seen = 0
+        seen, too_large = 0, False
 
         async def limited():
-            nonlocal seen
+            nonlocal seen, too_large
             message = await receive()
             seen += len(message.get("body", b""))
             if seen > self.limit:
+                too_large = True
                 raise _TooLarge
             return message
 
+        async def unless_refused(message):  # FastAPI answers a failed body read with its own 400
+            if not too_large:
+                await send(message)
+
         try:
-            await self.app(scope, limited, send)
+            await self.app(scope, limited, unless_refused)
         except _TooLarge:
+            pass
+        if too_large:
             await self._refuse(scope, receive, send)
 
     async def _refuse(self, scope, receive, send):
@@ -190,6 +205,27 @@ class BodyLimit:
 
 class _TooLarge(Exception):
     pass
+
+
+class HeadAsGet:
+    """HEAD wherever GET works (FastAPI routes declare GET only): the GET's status and headers,
+    Content-Length included, without its body."""
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http" or scope["method"] != "HEAD":
+            return await self.app(scope, receive, send)
+
+        async def headers_only(message):
+            if message["type"] == "http.response.body":
+                if message.get("more_body"):
+                    return
+                message = {"type": "http.response.body", "body": b""}
+            await send(message)
+
+        await self.app({**scope, "method": "GET"}, receive, headers_only)
 
 
 class RequestContext:

@@ -22,6 +22,8 @@ class Settings(BaseSettings):
     max_size: int = Field(4096, ge=16, le=4096, description="largest view width or height (px)")
     max_body_bytes: int = Field(1 << 20, ge=1024, description="largest request body (REST)")
     soap_max_body_bytes: int = Field(2 << 20, ge=1024, description="largest SOAP request body")
+    soap_faults_http_200: bool = Field(False, description="send SOAP faults with HTTP 200: Flash Player in a "
+                                                          "browser hands Flex no body of another status")
     render_timeout_s: float = Field(30.0, gt=0, description="a view not done by then gets 503 + Retry-After")
     warm: bool = Field(True, description="compile the kernels and start EGL before the first request")
     log_json: bool = Field(True, description="JSON log lines (one per request)")

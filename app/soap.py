@@ -3,20 +3,26 @@
 Operations: GetView -> the image as base64Binary; GetGrid -> ESRI ASCII text; ListRegions;
 CreateLandscape (a spec as JSON text) -> id. Bad input is a Client fault (HTTP 400), trouble on
 our side a Server fault (HTTP 500), with the REST API's messages. SOAP 1.1 would send 500 for
-both; zeep reads either, and the Flex player sees no body of a non-200 answer anyway.
+both; zeep reads either. Flash Player in a browser hands Flex no body of a non-200 answer, so
+a Flex client there would see "HTTP request error" instead of the message:
+SIAT_SOAP_FAULTS_HTTP_200 sends faults with 200 for it.
 
-SoapGuard stands in front of spyne: a body over the limit or any XML with a DOCTYPE (XXE,
-entity expansion) is refused with a Client fault before a parser sees it (spyne's lxml
-validator would otherwise end in an uncaught 500 and a reset connection). It also answers
-?wsdl itself, with the service address clients should use (settings.public_url, else the
-request's X-Forwarded-Proto/-Host, else its Host): spyne caches the first URL it saw.
+SoapGuard stands in front of spyne. It refuses, with a Client fault, a body over the limit and
+anything that is not one well-formed SOAP 1.1 envelope with one operation: any DOCTYPE (XXE,
+entity expansion) in any encoding, an empty body or Body. It parses with a hardened lxml parser
+(no DTD, no entities, no network) and hands spyne UTF-8: spyne's own parser would otherwise end
+such documents in an uncaught 500 or a hung connection. It also answers ?wsdl itself, with the
+service address clients should use (see app.api.common.public_base): spyne caches the first.
 """
 from __future__ import annotations
 
 import io
 import json
+import re
 import threading
 from xml.sax.saxutils import escape
+
+from lxml import etree
 
 from spyne import Application, Array, Boolean, ByteArray, ComplexModel, Double, Fault, Integer, ServiceBase, Unicode, rpc
 from spyne.interface.wsdl import Wsdl11
@@ -26,6 +32,7 @@ from spyne.server.wsgi import WsgiApplication
 from engine.errors import EngineError, InputError
 from engine.store import regions
 
+from .api.common import public_base
 from .api.landscapes import view_params
 from .errors import soap_faultcode
 
@@ -87,6 +94,8 @@ def make_service(store, settings):
                     data = json.loads(spec)
                 except json.JSONDecodeError as e:
                     raise InputError(("spec", f"not valid JSON: {e}")) from None
+                except RecursionError:
+                    raise InputError(("spec", "not a landscape spec: nested too deeply")) from None
                 if not isinstance(data, dict):
                     raise InputError(("spec", "must be a JSON object"))
                 return store.create(data)
@@ -133,11 +142,12 @@ class SoapGuard:
             body = environ["wsgi.input"].read(limit + 1)
             if len(body) > limit:
                 return self.refuse(start_response, f"request body: over the limit of {limit} bytes")
-            if b"<!doctype" in body.lower():
-                return self.refuse(start_response, "request body: XML with a DOCTYPE is not accepted "
-                                                   "(no DTDs, no entities)")
+            problem, body = screen(body)
+            if problem:
+                return self.refuse(start_response, problem)
             environ["wsgi.input"] = io.BytesIO(body)
             environ["CONTENT_LENGTH"] = str(len(body))
+            environ["CONTENT_TYPE"] = "text/xml; charset=utf-8"
         return self.client_faults_as_400(environ, start_response)
 
     def client_faults_as_400(self, environ, start_response):
@@ -158,24 +168,28 @@ class SoapGuard:
             body = b"".join(chunks)
         finally:
             getattr(chunks, "close", lambda: None)()
-        status = "400 Bad Request" if b"<faultcode>soap11env:Client" in body else held["status"]
-        start_response(status, held["headers"])
+        client = b"<faultcode>soap11env:Client" in body
+        if client:
+            body, headers = readable_schema_fault(body, held["headers"])
+        else:
+            headers = held["headers"]
+        status = self.fault_status("400 Bad Request" if client else held["status"])
+        start_response(status, headers)
         return [body]
 
-    @staticmethod
-    def refuse(start_response, message: str):
+    def fault_status(self, status: str) -> str:
+        return "200 OK" if self.settings.soap_faults_http_200 else status
+
+    def refuse(self, start_response, message: str):
         body = fault_envelope("Client", message)
-        start_response("400 Bad Request", [("Content-Type", "text/xml; charset=utf-8"),
-                                           ("Content-Length", str(len(body)))])
+        start_response(self.fault_status("400 Bad Request"), [("Content-Type", "text/xml; charset=utf-8"),
+                                                              ("Content-Length", str(len(body)))])
         return [body]
 
     def address(self, environ) -> str:
-        if self.settings.public_url:
-            return self.settings.public_url.rstrip("/") + "/soap"
-        scheme = environ.get("HTTP_X_FORWARDED_PROTO", environ.get("wsgi.url_scheme", "http")).split(",")[0].strip()
-        host = environ.get("HTTP_X_FORWARDED_HOST", environ.get("HTTP_HOST", "localhost")).split(",")[0].strip()
-        prefix = environ.get("HTTP_X_FORWARDED_PREFIX", "").rstrip("/")
-        return f"{scheme}://{host}{prefix}{environ.get('SCRIPT_NAME', '/soap') or '/soap'}"
+        base = public_base(self.settings.public_url, lambda name: environ.get("HTTP_" + name.upper().replace("-", "_")),
+                           environ.get("wsgi.url_scheme", "http"), environ.get("HTTP_HOST"))
+        return base + (environ.get("SCRIPT_NAME") or "/soap")
 
     def wsdl(self, url: str) -> bytes:
         with self._lock:
@@ -186,3 +200,71 @@ class SoapGuard:
                 doc.build_interface_document(url)
                 self._wsdl[url] = doc.get_interface_document()
             return self._wsdl[url]
+
+
+def screen(body: bytes) -> tuple[str | None, bytes]:
+    """(why the body is refused, or None; the body as UTF-8). One well-formed SOAP 1.1 envelope
+    holding one operation; no DOCTYPE in any encoding; parsed without DTDs, entities or network."""
+    if not body.strip():
+        return "request body: empty; a SOAP 1.1 Envelope is expected", body
+    if b"<!doctype" in body.lower():
+        return _NO_DOCTYPE, body
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False)
+    try:
+        root = etree.fromstring(body, parser)
+    except etree.XMLSyntaxError as e:
+        return f"request body: not well-formed XML ({_short(getattr(e, 'msg', None) or str(e))})", body
+    info = root.getroottree().docinfo
+    if info.doctype or info.internalDTD is not None:
+        return _NO_DOCTYPE, body
+    if root.tag != f"{{{ENV}}}Envelope":
+        return f"request body: the root element is {_short(str(root.tag))}; a SOAP 1.1 Envelope ({ENV}) is expected", body
+    soap_body = root.find(f"{{{ENV}}}Body")
+    if soap_body is None:
+        return "SOAP Envelope: no Body", body
+    operations = [child for child in soap_body if isinstance(child.tag, str)]
+    if len(operations) != 1:
+        return f"SOAP Body: {len(operations)} operation elements; exactly one is expected", body
+    if (info.encoding or "").lower().replace("-", "") != "utf8":
+        body = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+    return None, body
+
+
+_NO_DOCTYPE = "request body: XML with a DOCTYPE is not accepted (no DTDs, no entities)"
+
+#: libxml2's schema message, as spyne passes it on: ":1:0:ERROR:SCHEMASV:...: Element '{ns}name': rule"
+_SCHEMA_ERROR = re.compile(r"^:\d+:\d+:ERROR:SCHEMASV:\w+: Element '(?:\{[^}]*\})?([^']+)': (.*)$", re.S)
+
+
+def readable_schema_fault(body: bytes, headers: list) -> tuple[bytes, list]:
+    """A Client fault from spyne's schema validation, in the REST API's words: 'width: ...'
+    (the field, then the rule), the value cut short; other faults as they are."""
+    try:
+        fault = etree.fromstring(body).find(f".//{{{ENV}}}Fault")
+        text = fault.findtext("faultstring") if fault is not None else None
+    except etree.XMLSyntaxError:
+        return body, headers
+    match = _SCHEMA_ERROR.match(text or "")
+    if not match:
+        return body, headers
+    field, rule = match.groups()
+    rule = rule.strip().rstrip(".")
+    if rule.startswith("No matching global declaration"):  # the operation element
+        return _replace_fault(f"{field}: no such operation; operations are "
+                              "GetView, GetGrid, ListRegions, CreateLandscape", headers)
+    missing = re.match(r"This element is not expected\. Expected is \( (?:\{[^}]*\})?(\w+) \)", rule)
+    if missing:  # spyne's words for a required element left out
+        field, rule = missing.group(1), f"required (found {field} in its place)"
+    value = re.match(r"'([^']*)'(.*)", rule, re.S)
+    if value and len(value.group(1)) > 40:
+        rule = f"'{value.group(1)[:40]}...'{value.group(2)}"
+    return _replace_fault(f"{field}: {rule}", headers)
+
+
+def _replace_fault(message: str, headers: list) -> tuple[bytes, list]:
+    new = fault_envelope("Client", message)
+    return new, [(k, str(len(new)) if k.lower() == "content-length" else v) for k, v in headers]
+
+
+def _short(text: str, limit: int = 200) -> str:
+    return text if len(text) <= limit else text[:limit] + "..."

@@ -29,7 +29,12 @@ class GridError(InputError):
 
 
 class NotFoundError(EngineError):
-    """A landscape, region, scenario or layer that does not exist."""
+    """A landscape, region, scenario or layer that does not exist; ``field`` names which."""
+
+    def __init__(self, message: str, field: str = ""):
+        super().__init__(message)
+        self.field = field
+        self.problems = [(field, message)] if field else []
 
 
 class RenderUnavailable(EngineError):

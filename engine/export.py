@@ -45,7 +45,7 @@ def layer(ls: Landscape, name: str) -> tuple[np.ndarray, int | None]:
             return sc.changes, None
         if kind == "sub":
             return sc.sub, None
-    raise NotFoundError(f"layer {name!r}: no such layer; layers are {', '.join(layer_names(ls))}")
+    raise NotFoundError(f"layer {name!r}: no such layer; layers are {', '.join(layer_names(ls))}", "layer")
 
 
 def layer_ascii(ls: Landscape, name: str) -> str:

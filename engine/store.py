@@ -75,8 +75,10 @@ class LandscapeStore:
         else:
             found = self.specs.get(f"spec-{ident}") if _is_key(ident) else None
             if found is None:
-                raise NotFoundError(f"landscape {ident!r}: no such landscape (POST a spec to "
-                                    f"/api/v1/landscapes, or use a region code: {', '.join(presets())})")
+                shown = ident if len(ident) <= 64 else ident[:64] + "..."
+                raise NotFoundError(f"landscape {shown!r}: no such landscape (POST a spec to "
+                                    f"/api/v1/landscapes, or use a region code: {', '.join(presets())})",
+                                    "landscape")
             spec = parse_spec(found[0])
         known = self._ids[ident] = (spec, spec_key(spec))
         while len(self._ids) > 4096:  # ids are tiny; the bound only stops a flood of posts
@@ -126,7 +128,7 @@ class LandscapeStore:
 
     def grid_key(self, ident: str, name: str, fmt: str) -> str:
         if fmt not in GRID_FORMATS:
-            raise NotFoundError(f"grid format {fmt!r}: formats are {', '.join(GRID_FORMATS)}")
+            raise NotFoundError(f"grid format {fmt!r}: formats are {', '.join(GRID_FORMATS)}", "format")
         return cache_key("grid", self._known(ident)[1], name, fmt, __version__)
 
     def grid(self, ident: str, name: str, fmt: str) -> tuple[bytes, str, bool]:
@@ -152,8 +154,11 @@ class LandscapeStore:
         from .render import RENDERER_VERSION
         spec, key = self._known(ident)
         if scenario not in spec.scenarios:
-            raise NotFoundError(f"scenario {scenario!r}: {ident} has {', '.join(spec.scenarios)}")
-        return cache_key("view", key, scenario, params.model_dump(mode="json"), __version__, RENDERER_VERSION)
+            raise NotFoundError(f"scenario {scenario!r}: {ident} has {', '.join(spec.scenarios)}", "scenario")
+        decides = params.model_dump(mode="json")
+        if params.format != "jpeg":
+            decides.pop("quality")  # JPEG's alone: a PNG is the same bytes at any quality
+        return cache_key("view", key, scenario, decides, __version__, RENDERER_VERSION)
 
     def is_known(self, ident: str) -> bool:
         """Whether ``ident`` resolves without I/O (seen before in this process)."""

@@ -12,7 +12,7 @@ from urllib.parse import parse_qsl
 from engine.errors import EngineError
 from engine.store import VIEW_FORMATS
 
-from .common import CACHE_CONTROL, etag_of
+from .common import CACHE_CONTROL, etag_matches, etag_of
 from .landscapes import view_request
 
 VIEW_PATH = re.compile(r"^/api/v1/landscapes/([^/]+)/views/([^/]+)$")
@@ -42,7 +42,8 @@ class CacheFront:
         etag = etag_of(key).encode()
         headers = [(b"etag", etag), (b"cache-control", CACHE_CONTROL.encode())]
         sent = dict(scope["headers"]).get(b"if-none-match")
-        if sent is not None and etag in [t.strip().removeprefix(b"W/") for t in sent.split(b",")]:
+        if sent is not None and etag_matches(sent.decode("latin-1"), key):
+            scope["route"] = _VIEW_ROUTE
             await send({"type": "http.response.start", "status": 304, "headers": headers})
             await send({"type": "http.response.body", "body": b""})
             return True

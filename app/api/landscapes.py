@@ -152,5 +152,5 @@ def _poi(text: str | None):
 def _split(name: str, formats: dict, what: str) -> tuple[str, str]:
     base, dot, suffix = name.rpartition(".")
     if not dot or suffix.lower() not in formats:
-        raise NotFoundError(f"{what} {name!r}: ends in one of {', '.join('.' + f for f in formats)}")
+        raise NotFoundError(f"{what} {name!r}: ends in one of {', '.join('.' + f for f in formats)}", "format")
     return base, suffix.lower()

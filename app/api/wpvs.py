@@ -20,7 +20,7 @@ from engine.spec import DEFAULT_LOCATION
 from engine.store import regions
 
 from ..errors import headers_for, status_for
-from .common import cached, not_modified, store
+from .common import cached, not_modified, public_base, store
 from .landscapes import STYLES, view_params
 
 router = APIRouter(tags=["wpvs"])
@@ -78,7 +78,8 @@ def wpvs(request: Request) -> Response:
 
 _KVP_NAME = {"poi": "POI", "yaw": "YAW", "pitch": "PITCH", "distance": "DISTANCE", "aov": "AOV", "roll": "ROLL",
              "width": "WIDTH", "height": "HEIGHT", "quality": "QUALITY", "background": "BACKGROUNDCOLOR",
-             "datetime": "DATETIME", "style": "STYLES", "format": "OUTPUTFORMAT"}
+             "datetime": "DATETIME", "style": "STYLES", "format": "OUTPUTFORMAT",
+             "landscape": "DATASETS", "scenario": "DATASETS"}
 
 
 def _float(kvp: dict, key: str) -> float | None:
@@ -176,7 +177,8 @@ def _origin(request: Request, ident: str) -> tuple[float, float]:
 
 
 def capabilities(request: Request) -> Response:
-    base = str(request.app.state.settings.public_url or request.base_url).rstrip("/")
+    base = public_base(request.app.state.settings.public_url, request.headers.get, request.url.scheme,
+                       request.headers.get("host"))
     root = ET.Element(f"{{{WPVS}}}Capabilities", {"version": "1.0.0"})
     ident = ET.SubElement(root, f"{{{OWS}}}ServiceIdentification")
     ET.SubElement(ident, f"{{{OWS}}}Title").text = "SIAT landscape views"

@@ -103,7 +103,7 @@ def _render_rgba(landscape, scenario: str, params: ViewParams | dict) -> tuple[n
     params = ViewParams.parse(params)
     if scenario not in landscape.scenarios:
         raise NotFoundError(f"scenario {scenario!r} not found; this landscape has "
-                            f"{', '.join(landscape.scenarios)}")
+                            f"{', '.join(landscape.scenarios)}", "scenario")
     cam = camera_for(landscape, params)
     background = parse_hex_colour(params.background) if params.background else None
     style = realistic if params.style == "realistic" else schematic

@@ -105,10 +105,11 @@ class ViewParams(BaseModel):
     @field_validator("background")
     @classmethod
     def _hex_colour(cls, v: str | None):
+        """As '#rrggbb': one colour, one cache key, however it was written."""
         if v is None:
             return v
-        parse_hex_colour(v)
-        return v
+        r, g, b = parse_hex_colour(v)
+        return "#" + "".join(f"{round(c * 255):02x}" for c in (r, g, b))
 
     @field_validator("datetime")
     @classmethod

@@ -105,8 +105,13 @@ def test_metrics_are_per_worker(tmp_path):
         with httpx.Client(base_url=server.url, timeout=30, headers={"Connection": "close"}) as c:
             for _ in range(40):
                 assert c.get("/api/v1/styles").status_code == 200
-            for _ in range(60):  # new connections: both workers answer some
-                scrapes.append(c.get("/metrics"))
+            deadline = time.monotonic() + 60  # the second worker may still be warming up
+            while time.monotonic() < deadline:  # new connections: both workers answer some
+                scrapes += [c.get("/metrics") for _ in range(20)]
+                answered = {line["pid"] for line in server.lines()
+                            if line["msg"] == "request" and line["route"] == "/metrics"}
+                if len(answered) == 2:
+                    break
     finally:
         assert server.stop() == 0
     pid_of = {line["request_id"]: line["pid"] for line in server.lines() if line["msg"] == "request"}

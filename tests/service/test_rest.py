@@ -198,3 +198,56 @@ def test_a_body_that_is_not_a_spec_object_is_422_naming_the_body(client, content
     r = client.post("/api/v1/landscapes", content=content, headers={"Content-Type": "application/json"})
     assert r.status_code == 422, r.text
     assert any(f == "body" and rule in r_ for f, r_ in problems(r)), r.json()
+
+
+def test_if_none_match_star_is_304_for_any_existing_view_or_grid(client):
+    url = "/api/v1/landscapes/MT00/views/CAP209.jpg?width=96&height=64"
+    assert client.get(url).status_code == 200
+    for path in (url, url, "/api/v1/landscapes/MT00/grids/dem.asc"):  # the second: a hit from memory
+        assert client.get(path, headers={"If-None-Match": "*"}).status_code == 304
+
+
+def test_head_works_wherever_get_does(client):
+    for path in ("/healthz", "/api/v1/regions", "/api/v1/landscapes/MT00/grids/baseline.asc",
+                 "/api/v1/landscapes/MT00/views/baseline.png?width=80&height=60",
+                 "/wpvs?SERVICE=WPVS&REQUEST=GetCapabilities", "/soap?wsdl"):
+        get, head = client.get(path), client.head(path)
+        assert head.status_code == get.status_code == 200, path
+        assert head.content == b"" and head.headers["content-length"] == str(len(get.content)), path
+        assert head.headers["content-type"] == get.headers["content-type"]
+
+
+def test_a_chunked_body_over_the_limit_is_413_naming_the_body(client):
+    def chunks():
+        for _ in range(12):
+            yield b" " * 100_000
+
+    r = client.post("/api/v1/landscapes", content=chunks(), headers={"content-type": "application/json"})
+    assert r.status_code == 413 and problems(r) == {("body", "must be at most 1048576 bytes")}
+
+
+def test_a_body_nested_too_deeply_is_named(client):
+    r = client.post("/api/v1/landscapes", content=b"[" * 100_000 + b"]" * 100_000,
+                    headers={"content-type": "application/json"})
+    assert r.status_code == 400 and {f for f, _ in problems(r)} == {"body"}
+
+
+@pytest.mark.parametrize("path, field", [
+    ("/api/v1/landscapes/" + "x" * 5000, "landscape"),
+    ("/api/v1/landscapes/DE14/grids/nope.asc", "layer"),
+    ("/api/v1/landscapes/DE14/views/CAP999.jpg", "scenario"),
+    ("/api/v1/landscapes/DE14/views/baseline.gif", "format"),
+])
+def test_not_found_names_what_was_not_found(client, path, field):
+    r = client.get(path)
+    assert r.status_code == 404 and {f for f, _ in problems(r)} == {field}
+    assert len(r.text) < 1000  # a long id is not echoed back whole
+
+
+def test_one_view_one_etag_however_its_parameters_are_written(client):
+    url = "/api/v1/landscapes/MT00/views/baseline"
+    same = [client.get(f"{url}.png", params={"width": 64, "height": 48, "background": bg, **extra})
+            for bg, extra in (("#FF8800", {}), ("0xff8800", {}), ("ff8800", {"quality": 20}))]
+    assert len({r.headers["etag"] for r in same}) == 1 and len({r.content for r in same}) == 1
+    jpegs = [client.get(f"{url}.jpg", params={"width": 64, "height": 48, "quality": q}) for q in (20, 90)]
+    assert jpegs[0].headers["etag"] != jpegs[1].headers["etag"]

@@ -120,3 +120,65 @@ def test_guard_refuses_oversized_body(server):
 def test_garbage_is_a_client_fault_not_a_500(server):
     r = httpx.post(f"{server.url}/soap", content=b"this is not xml", headers={"Content-Type": "text/xml"})
     assert r.status_code < 500 and b"Client" in r.content
+
+
+def envelope(operation: str, ns: str = SOAP_ENV) -> str:
+    return (f'<?xml version="1.0" encoding="utf-8"?><soapenv:Envelope xmlns:soapenv="{ns}"><soapenv:Body>'
+            f'{operation}</soapenv:Body></soapenv:Envelope>')
+
+
+def fault_of(r: httpx.Response) -> tuple[str, str]:
+    import xml.etree.ElementTree as ET
+    fault = ET.fromstring(r.content).find(f".//{{{SOAP_ENV}}}Fault")
+    return fault.findtext("faultcode"), fault.findtext("faultstring")
+
+
+TNS = 'xmlns:tns="urn:siat:landscapes"'
+UTF16_DOCTYPE = envelope(f"<tns:ListRegions {TNS}/>").replace(
+    'encoding="utf-8"?>', 'encoding="utf-16"?><!DOCTYPE x [<!ENTITY a "b">]>')
+
+
+@pytest.mark.parametrize("body, words", [
+    (b"", "empty"),
+    (envelope("").encode(), "0 operation elements"),
+    (envelope(f"<tns:ListRegions {TNS}/><tns:ListRegions {TNS}/>").encode(), "2 operation elements"),
+    (envelope(f"<tns:ListRegions {TNS}/>", "http://www.w3.org/2003/05/soap-envelope").encode(), "SOAP 1.1 Envelope"),
+    (UTF16_DOCTYPE.encode("utf-16"), "DOCTYPE"),                  # a DOCTYPE the byte scan can't see
+    (UTF16_DOCTYPE.encode("utf-16-le"), "DOCTYPE"),               # nor without a BOM
+    (b"\xff\xfe<\x00x", "not well-formed"),
+    (envelope(f"<tns:Nope {TNS}/>").encode(), "Nope: no such operation"),
+    (envelope(f"<tns:GetView {TNS}><tns:width>64</tns:width></tns:GetView>").encode(), "landscape: required"),
+    (envelope(f"<tns:GetView {TNS}><tns:landscape>DE14</tns:landscape><tns:width>abc</tns:width></tns:GetView>")
+     .encode(), "width: 'abc' is not a valid value"),
+    (envelope(f"<tns:CreateLandscape {TNS}><tns:spec>{'[' * 50000}{']' * 50000}</tns:spec></tns:CreateLandscape>")
+     .encode(), "spec: not a landscape spec: nested too deeply"),
+])
+def test_anything_but_one_soap_11_operation_is_a_client_fault_in_plain_words(server, body, words):
+    with httpx.Client(base_url=server.url, timeout=30) as c:
+        r = c.post("/soap", content=body, headers={"Content-Type": "text/xml"})
+        assert r.status_code == 400, r.text
+        code, text = fault_of(r)
+        assert code == "soap11env:Client" and words in text, text
+        assert "SCHEMASV" not in text
+        assert c.get("/healthz").status_code == 200  # the connection is still good
+
+
+def test_an_envelope_in_utf_16_is_served(server):
+    body = envelope(f"<tns:ListRegions {TNS}/>").replace("utf-8", "utf-16").encode("utf-16")
+    r = httpx.post(f"{server.url}/soap", content=body, headers={"Content-Type": "text/xml; charset=utf-16"})
+    assert r.status_code == 200 and b"DE14" in r.content
+
+
+def test_faults_with_http_200_for_flash_player_when_configured(tmp_path):
+    from servers import Server
+    s = Server(tmp_path, soap_faults_http_200="true").start()
+    try:
+        r = httpx.post(f"{s.url}/soap", content=envelope(f"<tns:GetGrid {TNS}><tns:landscape>XX</tns:landscape>"
+                                                          "<tns:layer>dem</tns:layer></tns:GetGrid>").encode(),
+                       headers={"Content-Type": "text/xml"})
+        assert r.status_code == 200 and fault_of(r)[0] == "soap11env:Client"
+        assert "no such landscape" in fault_of(r)[1]
+        r = httpx.post(f"{s.url}/soap", content=b"", headers={"Content-Type": "text/xml"})
+        assert r.status_code == 200 and "empty" in fault_of(r)[1]
+    finally:
+        s.stop()

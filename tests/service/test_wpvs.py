@@ -72,3 +72,25 @@ def test_errors_are_exception_reports(client, params, code, locator):
 def test_unknown_dataset_is_404_exception_report(client):
     r = client.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "XX9:baseline"})
     assert r.status_code == 404 and b"ExceptionReport" in r.content
+
+
+@pytest.mark.parametrize("headers, base", [
+    ({"X-Forwarded-Proto": "https", "X-Forwarded-Host": "maps.example.org", "X-Forwarded-Prefix": "/siat"},
+     "https://maps.example.org/siat"),
+    ({"Forwarded": 'for=192.0.2.1;proto=https;host="maps.example.org"'}, "https://maps.example.org"),
+    ({"X-Forwarded-Proto": "gopher", "X-Forwarded-Host": 'evil"><x'}, None),  # ignored: not a scheme or host
+])
+def test_capabilities_and_wsdl_give_the_address_clients_use_behind_a_proxy(client, server, headers, base):
+    base = base or server.url
+    caps = client.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetCapabilities"}, headers=headers)
+    hrefs = {e.get("{http://www.w3.org/1999/xlink}href") for e in ET.fromstring(caps.content).iter(f"{OWS}Get")}
+    assert hrefs == {f"{base}/wpvs?"}
+    wsdl = client.get("/soap?wsdl", headers=headers).text
+    assert f'location="{base}/soap"' in wsdl
+
+
+def test_unknown_dataset_or_scenario_has_the_datasets_locator(client):
+    for datasets in ("XX9:baseline", "DE14:NOPE"):
+        r = client.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": datasets})
+        assert r.status_code == 404
+        assert ET.fromstring(r.content).find(f"{OWS}Exception").get("locator") == "DATASETS"
