@@ -33,7 +33,7 @@ from .settings import Settings
 from .soap import make_soap_app
 
 log = logging.getLogger("siat")
-VERSION = "0.1.0"
+VERSION = "0.2.0"
 
 
 def build_store(settings: Settings, metrics: Metrics | None = None) -> LandscapeStore:

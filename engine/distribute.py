@@ -488,11 +488,16 @@ def field_ids(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
 
 
 def distribute_subs(lu: np.ndarray, weights: dict[str, dict[str, float]], dem: np.ndarray,
-                    fields: np.ndarray | None) -> np.ndarray:
+                    fields: np.ndarray | None, keep: np.ndarray | None = None) -> np.ndarray:
     """The sub-land-use map (uint16): inside each land use, its sub-land-uses by their weights,
     exact to the cell by largest remainder. Crops fill whole fields in random field order;
-    forest types follow height (conifer highest, then mixed, broadleaved lowest)."""
+    forest types follow height (conifer highest, then mixed, broadleaved lowest).
+
+    ``keep``, a policy case's baseline sub-land-use map: a cell whose land use the policy left
+    alone keeps its sub-land-use as far as the policy's sub-shares allow, so the sub-land-uses
+    change on the fewest cells (those that changed land use, and a type's surplus)."""
     sub = (lu.astype(np.uint16) * 100)
+    flat = sub.ravel()
     for key in KEYS:
         w = weights.get(key) or {key: 1.0}
         if len(w) == 1:
@@ -506,10 +511,18 @@ def distribute_subs(lu: np.ndarray, weights: dict[str, dict[str, float]], dem: n
             order = cells[np.argsort(fields.ravel()[cells], kind="stable")]
             names = sorted(w, key=lambda s: SUB_BY_KEY[s].code)
         counts = largest_remainder({s: w[s] for s in names}, cells.size)
+        free = np.ones(order.size, bool)  # in ``order``: cells not yet given a sub-land-use
+        if keep is not None:
+            before = keep.ravel()[order]
+            for s in names:  # kept where it was, the first in order up to its count
+                had = np.flatnonzero(before == SUB_BY_KEY[s].code)[:counts[s]]
+                flat[order[had]] = SUB_BY_KEY[s].code
+                free[had] = False
+                counts[s] -= had.size
+        rest = order[free]
         start = 0
-        flat = sub.ravel()
         for s in names:
-            flat[order[start:start + counts[s]]] = SUB_BY_KEY[s].code
+            flat[rest[start:start + counts[s]]] = SUB_BY_KEY[s].code
             start += counts[s]
     return sub
 

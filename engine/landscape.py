@@ -157,8 +157,8 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
         # seeded by what the policy asks, so two policies asking the same get the same map
         asked = int.from_bytes(hashlib.sha256(repr(sorted(requested[name].items())).encode()).digest()[:8], "little")
         lu, changes, transitions = derive_policy(base_lu, requested[name], suit, plan, _rng(seed, "policy", asked), name, notes)
-        scenarios[name] = Scenario(name, lu, distribute_subs(lu, plan.sub_weights[name], dem, fields),
-                                   changes, requested[name], _counts(lu), transitions)
+        subs = distribute_subs(lu, plan.sub_weights[name], dem, fields, keep=scenarios["baseline"].sub)
+        scenarios[name] = Scenario(name, lu, subs, changes, requested[name], _counts(lu), transitions)
 
     xll, yll = (header_in.xllcorner, header_in.yllcorner) if header_in else lower_left(*plan.location, dem.shape, cellsize)
     ls = Landscape(spec=spec, key=spec_key(spec, external.digest() if (external.dem or external.baseline) else b""),

@@ -147,3 +147,32 @@ def test_sub_land_uses_inside_their_land_use():
     forest = sc.landuse == CODES["forest"]
     conifer = sc.sub == 502
     assert ls.dem[conifer].mean() > ls.dem[forest & (sc.sub == 501)].mean()  # conifers higher
+
+
+@pytest.mark.parametrize("policy", [
+    {"soft_wheat": 700, "conifer": 1000},                              # land use changes: wheat to conifer
+    {"soft_wheat": 1100, "grain_maize": 100, "conifer": 400, "broadleaved": 800},  # only the mix changes
+])
+def test_a_policy_changes_sub_land_uses_on_the_fewest_cells(policy):
+    """A cell the policy leaves in its land use keeps its crop or forest type unless the policy's
+    sub-shares leave no room for it: no assignment could keep more (per land use and type, at
+    most min(cells that had it, cells the policy gives it))."""
+    ha = {"soft_wheat": 900, "barley": 300, "grain_maize": 300, "gras_and_grazings": 600,
+          "conifer": 800, "broadleaved": 400, "mixed_forest": 200, "artificial_surfaces": 200, "water_bodies": 50}
+    data = {"region": "HA", "n": 7, "seed": 5, "elevation": {"hills": 1.0},
+            "scenarios": {"baseline": ha, "P": {**ha, **policy}}}
+    ls = generate(parse_spec(data))
+    base, pol = ls.baseline, ls.scenarios["P"]
+    stay = base.landuse == pol.landuse
+    wanted = ls.report["scenarios"]["P"]["sub_cells"]
+    from engine.landuse import SUB_BY_KEY
+    keepable = 0
+    for key in KEYS:
+        staying = stay & (pol.landuse == CODES[key])
+        for sub_key, cells in wanted.items():
+            code = SUB_BY_KEY[sub_key].code
+            if code // 100 == CODES[key]:
+                keepable += min(int(np.count_nonzero(staying & (base.sub == code))), cells)
+    kept = int(np.count_nonzero(stay & (base.sub == pol.sub)))
+    assert kept == keepable
+    assert kept < int(np.count_nonzero(stay))  # the case does move some types (else it tests nothing)
