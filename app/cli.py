@@ -101,7 +101,7 @@ def generate(
     _out_dir(out)
     ls = make(sp, external)
     write_all(ls, out)
-    for w in ls.report["warnings"] + ls.report["relaxations"]:
+    for w in ls.report["normalisations"] + ls.report["warnings"] + ls.report["relaxations"]:
         typer.echo(f"note: {w}", err=True)
     typer.echo(f"wrote {ls.spec.region} ({ls.key}) to {out}")
 

@@ -3,6 +3,7 @@ report's figures 6-9; in the policy panels the changed cells are dark blue (figu
 from __future__ import annotations
 
 import io
+import unicodedata
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
@@ -21,6 +22,19 @@ def _font(size: int):
         return ImageFont.load_default(size=size)
     except TypeError:  # Pillow built without FreeType
         return ImageFont.load_default()
+
+
+#: Latin letters with no decomposition to an ASCII base letter.
+_LATIN = str.maketrans({"Ø": "O", "ø": "o", "Đ": "D", "đ": "d", "Ł": "L", "ł": "l", "ß": "ss", "Æ": "AE",
+                        "æ": "ae", "Œ": "OE", "œ": "oe", "Þ": "Th", "þ": "th", "ı": "i", "Ħ": "H", "ħ": "h"})
+
+
+def _ascii(text: str) -> str:
+    """Pillow's built-in font has ASCII glyphs only (others print as boxes), and a system font
+    would make the preview differ between machines: 'Tübingen' prints as 'Tubingen', what has
+    no Latin letters as '?'."""
+    folded = unicodedata.normalize("NFKD", text.translate(_LATIN))
+    return "".join(c if c.isascii() else ("" if unicodedata.combining(c) else "?") for c in folded)
 
 
 def _hillshade(dem: np.ndarray, cellsize: float) -> np.ndarray:
@@ -58,7 +72,7 @@ def render_preview(ls: Landscape) -> bytes:
         draw.text((x, MARGIN // 2), label, fill=(0, 0, 0), font=title)
     km = ls.dem.shape[1] * ls.cellsize / 1000
     draw.text((MARGIN, TITLE_H + MARGIN + PANEL + 4),
-              f"{ls.spec.region} {ls.spec.name}   {km:.2f} x {ls.dem.shape[0] * ls.cellsize / 1000:.2f} km, "
+              f"{ls.spec.region} {_ascii(ls.spec.name)}   {km:.2f} x {ls.dem.shape[0] * ls.cellsize / 1000:.2f} km, "
               f"{ls.cellsize:g} m cells, seed {ls.spec.seed}", fill=(60, 60, 60), font=small)
     # legend: every land use, with its baseline share
     x0 = MARGIN + len(names) * (PANEL + MARGIN)

@@ -148,12 +148,14 @@ class Interval(_Model):
         return v
 
 
-ScenarioName = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")]
+SCENARIO_PATTERN = r"^[A-Za-z][A-Za-z0-9_]{0,31}$"
+REGION_PATTERN = r"^[A-Za-z0-9_]{1,16}$"
+ScenarioName = Annotated[str, Field(pattern=SCENARIO_PATTERN)]
 
 
 class LandscapeSpec(_Model):
     """A landscape to generate. See the module docstring for the JSON form."""
-    region: str = Field(pattern=r"^[A-Za-z0-9_]{1,16}$", description="NUTS x code or any short id")
+    region: str = Field(pattern=REGION_PATTERN, description="NUTS x code or any short id")
     name: str = Field("", max_length=120)
     n: int = Field(8, ge=5, le=11, description="grid is (2**n + 1)**2 cells of 20 m")
     seed: int = Field(0, ge=0, le=2**63 - 1)
@@ -247,8 +249,10 @@ def _normalise(field: str, values: dict[str, float], problems, notes) -> dict[st
     elif abs(total - 100.0) <= 100.0 * SHARE_TOLERANCE:
         scale = 100.0
     else:
+        hint = ("; hectares are read only with SIAT sub-land-uses among them (soft_wheat, conifer, ...)"
+                if total > 150 else "")
         problems.append((field, f"shares sum to {total:g}: fractions must sum to 1 and percentages "
-                                f"to 100 (within 0.5 %)"))
+                                f"to 100 (within 0.5 %){hint}"))
         return values
     if abs(total - scale) > 1e-9 * scale:
         unit = "" if scale == 1.0 else " %"
@@ -274,6 +278,13 @@ def _scenario_shares(field: str, values: dict[str, float], problems, notes):
         shares = _normalise(field, {k: values[k] for k in KEYS}, problems, notes)
         return shares, {k: {k: 1.0} for k in KEYS}
     # Hectares: each value adds to its land use; a land use's own key is its generic part.
+    nine = sum(values[k] for k in KEYS if k in values)
+    if all(k in values for k in KEYS) and any(abs(nine - scale) <= scale * SHARE_TOLERANCE for scale in (1.0, 100.0)):
+        extra = ", ".join(k for k in values if k in SIAT_SUB_PARENT)
+        problems.append((field, f"the nine land uses read as shares (they sum to {nine:g}), but {extra} "
+                                "(sub-land-uses) can only be hectares: give the nine shares alone, or "
+                                "hectares throughout (sub-land-uses, and land uses without them)"))
+        return None, None
     bad = [(k, v) for k, v in values.items() if v < 0]
     for k, v in bad:
         problems.append((f"{field}.{k}", f"hectares must be >= 0, got {v}"))
@@ -330,7 +341,17 @@ def _loc(err) -> str:
     return ".".join(str(p) for p in err.get("loc", ()) if p != "__root__")
 
 
+#: The naming rules behind the spec's patterns, in words.
+_PATTERN_RULES = {SCENARIO_PATTERN: "a scenario name is a letter, then up to 31 letters, digits or _ "
+                                    "(it names grid files)",
+                  REGION_PATTERN: "1 to 16 letters, digits or _"}
+
+
 def _msg(err) -> str:
+    if err.get("type") == "string_pattern_mismatch":
+        rule = _PATTERN_RULES.get((err.get("ctx") or {}).get("pattern"))
+        if rule:
+            return f"{rule}; got {str(err.get('input'))[:40]!r}"
     msg = err.get("msg", "invalid")
     return msg.removeprefix("Value error, ")
 

@@ -60,8 +60,12 @@ def test_rounded_table_is_normalised_and_said_so():
     (spec(controllers={"orchards": {"slope": 1}}), "controllers", "unknown land use"),
     (spec(intervals={"forest": {"max_slope": 120}}), "intervals.forest.max_slope", "less than or equal to 90"),
     (spec(intervals={"forest": {"isoline": [0, 100]}}), "", "only artificial_surfaces has an isoline"),
-    (spec(scenarios={"baseline": dict(BASE), "bad-name": dict(BASE)}), "scenarios.bad-name", "pattern"),
-    (spec(region="DE 14"), "region", "pattern"),
+    (spec(scenarios={"baseline": dict(BASE), "bad-name": dict(BASE)}), "scenarios.bad-name", "a scenario name is a letter"),
+    (spec(scenarios={"baseline": dict(BASE), "../x": dict(BASE)}), "scenarios.../x", "a scenario name is a letter"),
+    (spec(region="DE 14"), "region", "1 to 16 letters, digits or _"),
+    (spec(scenarios={"baseline": dict(BASE, soft_wheat=0.1)}), "scenarios.baseline", "read as shares"),
+    (spec(scenarios={"baseline": {k: v * 5000 for k, v in BASE.items()}}), "scenarios.baseline",
+     "hectares are read only with SIAT sub-land-uses"),
     (spec(seed=-1), "seed", "greater than or equal to 0"),
 ])
 def test_bad_input_names_field_and_rule(data, field, words):
