@@ -61,6 +61,10 @@ def wpvs(request: Request) -> Response:
         if req is None:
             raise OWSException("MissingParameterValue", "REQUEST", "REQUEST is required: GetCapabilities or GetView")
         if req.lower() == "getcapabilities":
+            accepted = [v.strip() for v in kvp.get("ACCEPTVERSIONS", "").split(",") if v.strip()]
+            if accepted and "1.0.0" not in accepted:
+                raise OWSException("VersionNegotiationFailed", "ACCEPTVERSIONS",
+                                   f"ACCEPTVERSIONS {', '.join(accepted)}: this service speaks WPVS 1.0.0")
             return capabilities(request)
         if req.lower() == "getview":
             return get_view(request, kvp)
@@ -105,6 +109,9 @@ def get_view(request: Request, kvp: dict) -> Response:
     if not datasets:
         raise OWSException("MissingParameterValue", "DATASETS", "DATASETS is required: a landscape id or "
                            "region code, optionally with :scenario (DE14:CAP209)")
+    if len(datasets) > 1:
+        raise OWSException("InvalidParameterValue", "DATASETS", f"DATASETS {','.join(datasets)}: one dataset per "
+                           "view (a landscape, optionally :scenario); this service does not combine them")
     ident, _, scenario = datasets[0].partition(":")
     scenario = scenario or "baseline"
     fmt = kvp.get("OUTPUTFORMAT", "image/jpeg").lower()

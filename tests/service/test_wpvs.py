@@ -94,3 +94,19 @@ def test_unknown_dataset_or_scenario_has_the_datasets_locator(client):
         r = client.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": datasets})
         assert r.status_code == 404
         assert ET.fromstring(r.content).find(f"{OWS}Exception").get("locator") == "DATASETS"
+
+
+@pytest.mark.parametrize("params, code, locator", [
+    ({"REQUEST": "GetCapabilities", "ACCEPTVERSIONS": "2.0.0"}, "VersionNegotiationFailed", "ACCEPTVERSIONS"),
+    ({"REQUEST": "GetView", "DATASETS": "DE14,MT00"}, "InvalidParameterValue", "DATASETS"),
+])
+def test_what_the_service_cannot_do_is_said_not_ignored(client, params, code, locator):
+    r = client.get("/wpvs", params={"SERVICE": "WPVS", **params})
+    assert r.status_code == 400
+    ex = ET.fromstring(r.content).find(f"{OWS}Exception")
+    assert ex.get("exceptionCode") == code and ex.get("locator") == locator
+
+
+def test_capabilities_accepting_1_0_0_among_others(client):
+    r = client.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetCapabilities", "ACCEPTVERSIONS": "2.0.0,1.0.0"})
+    assert r.status_code == 200 and ET.fromstring(r.content).tag == f"{WPVS}Capabilities"
