@@ -43,7 +43,9 @@ def build_store(settings: Settings, metrics: Metrics | None = None) -> Landscape
                         settings.redis_url, redis_ttl_s=settings.redis_ttl_s,
                         # another replica's render lock: waited for no longer than a render may take
                         lock_ttl_s=settings.render_timeout_s)
-    specs = build_cache(16 * mb, str(cache_dir / "specs"), 256 * mb, settings.redis_url)
+    # specs are what clients POSTed, not made again: the ones put while Redis is down are
+    # written to it when it returns, so every replica knows their ids
+    specs = build_cache(16 * mb, str(cache_dir / "specs"), 256 * mb, settings.redis_url, redis_replay=10_000)
     return LandscapeStore(cache, specs, max_n=settings.max_n, memo_size=settings.landscapes_in_memory,
                           render_timeout_s=settings.render_timeout_s,
                           on_generate=metrics.generate.observe if metrics else None,

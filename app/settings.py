@@ -1,12 +1,15 @@
 """Every setting of the service, in one place; each from the environment as SIAT_<NAME>."""
 from __future__ import annotations
 
-from pydantic import Field
+from typing import Literal
+
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
 class Settings(BaseSettings):
-    model_config = SettingsConfigDict(env_prefix="SIAT_", extra="ignore")
+    # an empty variable (compose's ${SIAT_X:-}) means "not set": the default
+    model_config = SettingsConfigDict(env_prefix="SIAT_", extra="ignore", env_ignore_empty=True)
 
     host: str = Field("127.0.0.1", description="address siat serve binds")
     port: int = Field(8000, ge=0, le=65535)
@@ -27,4 +30,9 @@ class Settings(BaseSettings):
     render_timeout_s: float = Field(30.0, gt=0, description="a view not done by then gets 503 + Retry-After")
     warm: bool = Field(True, description="compile the kernels and start EGL before the first request")
     log_json: bool = Field(True, description="JSON log lines (one per request)")
-    log_level: str = Field("info")
+    log_level: Literal["debug", "info", "warning", "error", "critical"] = Field("info")
+
+    @field_validator("log_level", mode="before")
+    @classmethod
+    def _lower(cls, v):
+        return v.lower() if isinstance(v, str) else v

@@ -35,19 +35,24 @@ COPY docker/entrypoint.sh /usr/local/bin/siat-entrypoint
 ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     NUMBA_CACHE_DIR=/var/cache/numba \
+    NUMBA_CPU_NAME=generic \
     SIAT_HOST=0.0.0.0 \
     SIAT_PORT=8000 \
     SIAT_WORKERS=2 \
     SIAT_CACHE_DIR=/var/cache/siat
 USER 10001:10001
 WORKDIR /home/siat
-# Compile the numba kernels now, into NUMBA_CACHE_DIR (writable by siat: a host with another CPU
-# recompiles there once), by warming a tiny view set into a throw-away cache: the first request
-# of a new container pays neither the compilation nor a missing EGL, which the build would show.
+# Compile the numba kernels now, into NUMBA_CACHE_DIR, for a generic x86-64 CPU (NUMBA_CPU_NAME):
+# numba's cache is keyed by the CPU, so kernels built for the build host's would be recompiled,
+# ~25 s per worker, by every container on another CPU (and fail where the image runs as an
+# arbitrary read-only uid). Warming a tiny view set into a throw-away cache does it, and the
+# first request of a new container then pays neither the compilation nor a missing EGL.
 RUN SIAT_CACHE_DIR=/tmp/siat-build siat warm --regions MT00 --yaws 0 --sizes 64x48 \
  && rm -rf /tmp/siat-build
 EXPOSE 8000
-# /healthz answers while renders run; `docker compose` and orchestrators restart on failure.
+# /healthz answers while renders run. Docker and compose only mark a failing container
+# unhealthy (restart: acts when the process exits); an orchestrator's liveness probe on
+# /healthz, or an autoheal sidecar, restarts it.
 HEALTHCHECK --interval=15s --timeout=5s --start-period=60s --retries=3 CMD ["siat-entrypoint", "healthcheck"]
 ENTRYPOINT ["siat-entrypoint"]
 CMD ["serve"]

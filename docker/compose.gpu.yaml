@@ -12,10 +12,12 @@ services:
       # glvnd's libEGL in the image tries before Mesa's 50_mesa.json; compute and utility bring
       # nvidia-smi and the rest. To rule Mesa out entirely (EGL then fails without the GPU):
       #   __EGL_VENDOR_LIBRARY_FILENAMES: /usr/share/glvnd/egl_vendor.d/10_nvidia.json
-      NVIDIA_VISIBLE_DEVICES: ${NVIDIA_VISIBLE_DEVICES:-all}
+      # (which GPUs: the reservation below, not NVIDIA_VISIBLE_DEVICES, which would override it)
       NVIDIA_DRIVER_CAPABILITIES: graphics,compute,utility
     deploy:
-      replicas: ${SIAT_REPLICAS:-1}  # a replica per GPU; its SIAT_WORKERS share the GPU
+      # every replica gets the same SIAT_GPUS GPUs; for one GPU per replica, one service per
+      # GPU with device_ids (README.md, "The GPU variant"); a replica's workers share its GPU
+      replicas: ${SIAT_REPLICAS:-1}
       resources:
         reservations:
           devices:

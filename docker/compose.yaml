@@ -15,6 +15,12 @@ x-siat-env: &siat-env
   SIAT_MAX_SIZE: ${SIAT_MAX_SIZE:-4096}
   SIAT_LOG_JSON: "true"
   SIAT_LOG_LEVEL: ${SIAT_LOG_LEVEL:-info}
+  SIAT_REDIS_TTL_S: ${SIAT_REDIS_TTL_S:-}
+  SIAT_LANDSCAPES_IN_MEMORY: ${SIAT_LANDSCAPES_IN_MEMORY:-8}
+  SIAT_MAX_BODY_BYTES: ${SIAT_MAX_BODY_BYTES:-1048576}
+  SIAT_SOAP_MAX_BODY_BYTES: ${SIAT_SOAP_MAX_BODY_BYTES:-2097152}
+  # true for the SIAT Flex client in a browser: Flash Player hands Flex no body of a 4xx/5xx
+  SIAT_SOAP_FAULTS_HTTP_200: ${SIAT_SOAP_FAULTS_HTTP_200:-false}
 
 services:
   api:

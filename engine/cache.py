@@ -371,7 +371,7 @@ class RedisStore:
     name = "redis"
 
     def __init__(self, url: str, ttl_s: float | None = None, *, prefix: str = "siat:cache:",
-                 timeout_s: float = 0.5, backoff_s: float = 2.0):
+                 timeout_s: float = 0.5, backoff_s: float = 2.0, replay: int = 0):
         import redis
         from redis.backoff import NoBackoff
         from redis.retry import Retry
@@ -390,6 +390,10 @@ class RedisStore:
         self._healthy = True
         self._down_until = 0.0
         self._hits = self._misses = self._corrupt = self._errors = 0
+        # puts dropped while Redis was down, written when it is back (the last `replay` of them):
+        # for what cannot be made again, such as the specs clients POSTed to one replica
+        self._replay: OrderedDict[str, bytes] = OrderedDict()
+        self._replay_max = replay
 
     @property
     def healthy(self) -> bool:
@@ -413,8 +417,12 @@ class RedisStore:
         if not self._healthy:
             with self._lock:
                 was_down, self._healthy = not self._healthy, True
+                pending, self._replay = self._replay, OrderedDict()
             if was_down:
-                log.info("Redis cache at %s is back", self.where)
+                log.info("Redis cache at %s is back%s", self.where,
+                         f"; writing the {len(pending)} entries put meanwhile" if pending else "")
+                for key, blob in pending.items():
+                    self._call(self._client.set, key, blob, px=self.ttl_ms)
         return result
 
     def get(self, key: str) -> bytes | None:
@@ -436,8 +444,13 @@ class RedisStore:
         return bytes(view[_HEADER.size:])
 
     def put(self, key: str, data: bytes) -> None:
-        self._call(self._client.set, self.prefix + key, _header(key, data) + bytes(data),
-                   px=self.ttl_ms)
+        blob = _header(key, data) + bytes(data)
+        if self._call(self._client.set, self.prefix + key, blob, px=self.ttl_ms) is _DOWN and self._replay_max:
+            with self._lock:
+                self._replay[self.prefix + key] = blob
+                self._replay.move_to_end(self.prefix + key)
+                while len(self._replay) > self._replay_max:
+                    self._replay.popitem(last=False)
 
     def delete(self, key: str) -> None:
         self._call(self._client.delete, self.prefix + key)
@@ -613,14 +626,15 @@ class LayeredCache:
 
 
 def build_cache(memory_bytes: int, disk_dir: str | None, disk_bytes: int, redis_url: str | None,
-                *, redis_ttl_s: float | None = None, lock_ttl_s: float = 30.0) -> LayeredCache:
+                *, redis_ttl_s: float | None = None, lock_ttl_s: float = 30.0,
+                redis_replay: int = 0) -> LayeredCache:
     """The cache the settings describe. The embedded default (memory + disk) needs no server;
-    a layer with a zero size or no location is left out."""
+    a layer with a zero size or no location is left out. redis_replay: see RedisStore."""
     layers: list[Store] = []
     if memory_bytes > 0:
         layers.append(MemoryStore(memory_bytes))
     if disk_dir and disk_bytes > 0:
         layers.append(DiskStore(disk_dir, disk_bytes))
     if redis_url:
-        layers.append(RedisStore(redis_url, ttl_s=redis_ttl_s))
+        layers.append(RedisStore(redis_url, ttl_s=redis_ttl_s, replay=redis_replay))
     return LayeredCache(layers, lock_ttl_s=lock_ttl_s)

@@ -158,3 +158,18 @@ def test_many_threads_through_one_store(redis_server):
     for t in threads:
         t.join()
     assert errors == [] and store.stats()["errors"] == 0
+
+
+def test_puts_made_while_redis_was_down_are_written_when_it_returns(redis_server, tmp_path):
+    """For the specs clients POSTed to one replica: the other replicas must learn their ids."""
+    specs = LayeredCache([MemoryStore(1 << 20), RedisStore(redis_server.url, backoff_s=0.1, replay=2)])
+    redis_server.kill()
+    for key in ("s1", "s2", "s3"):
+        specs.put(key, key.encode())        # Redis down: kept locally, the last two for Redis
+    redis_server.start()
+    time.sleep(0.15)
+    specs.get("anything")                   # the first call that reaches Redis again
+    other = RedisStore(redis_server.url)
+    assert other.get("s2") == b"s2" and other.get("s3") == b"s3"
+    assert other.get("s1") is None          # over the bound: only the most recent are kept
+    assert not specs.layers[1]._replay

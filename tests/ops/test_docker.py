@@ -1,5 +1,6 @@
 """docker/ without a Docker engine: hadolint and shellcheck (from PyPI), the compose files parsed
 and checked against the service's real settings, nginx.conf against compose."""
+import os
 import re
 import shutil
 import subprocess
@@ -90,11 +91,14 @@ def test_compose_services_healthchecks_and_order():
 
 
 @pytest.mark.parametrize("service", ["api", "warm"])
-def test_compose_env_is_real_settings(service):
+def test_compose_env_is_real_settings(service, monkeypatch):
     env = siat_env(compose()["services"][service])
     assert set(env) - CLI_ONLY <= SETTINGS, f"not settings: {set(env) - CLI_ONLY - SETTINGS}"
-    fields = {k.removeprefix("SIAT_").lower(): v for k, v in env.items() if k not in CLI_ONLY}
-    settings = Settings(**fields)  # each default value is valid for its field
+    for name in [k for k in os.environ if k.startswith("SIAT_")]:
+        monkeypatch.delenv(name)
+    for name, value in env.items():
+        monkeypatch.setenv(name, value)
+    settings = Settings()  # read as the container reads them: each default is valid for its field
     assert settings.redis_url == "redis://redis:6379/0" and "redis" in compose()["services"]
     mounts = {m.split(":")[1] for m in compose()["services"][service]["volumes"]}
     assert settings.cache_dir in mounts  # the caches live on the volume
