@@ -127,6 +127,7 @@ def render(
     poi: Optional[str] = typer.Option(None, "--poi", help="x,y[,z] landscape-local metres"),
     highlight: bool = typer.Option(False, "--highlight", help="changed cells in dark blue"),
     legend: bool = typer.Option(False, "--legend", help="a legend of the land uses in view"),
+    background: Optional[str] = typer.Option(None, "--background", help="sky colour, hex: #87ceeb"),
 ):
     """Render a perspective view of a landscape to a JPEG or PNG file."""
     from engine.errors import InputError
@@ -141,7 +142,7 @@ def render(
         raise InputError(("--out", f"{out} is a directory; give an image file name"))
     given = {"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov, "roll": roll,
              "width": width, "height": height, "datetime": datetime, "quality": quality,
-             "highlight": highlight, "legend": legend, "format": formats[suffix]}
+             "highlight": highlight, "legend": legend, "background": background, "format": formats[suffix]}
     if poi is not None:
         from app.api.landscapes import _poi
         given["poi"] = _poi(poi)

@@ -10,20 +10,22 @@ conventions are in :mod:`engine.render.camera`. All GL work runs on one render t
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import InputError, NotFoundError, RenderUnavailable
 from ..landuse import BY_CODE, CHANGED_RGB
 from . import context
 from .camera import POI, Camera, ViewParams, make_camera, parse_hex_colour
-from .scene import bilinear
+from .scene import APRON_LEVELLING_M, bilinear
 from .encode import LegendEntry, encode
 
 __all__ = ["RENDERER_VERSION", "ViewParams", "POI", "Camera", "camera_for", "render_view", "render_pixels",
            "start", "stop"]
 
 #: Part of every view's cache key: bump whenever the same input would give other bytes.
-RENDERER_VERSION = "5"
+RENDERER_VERSION = "6"
 
 #: Land uses covering less than this share of the cells in view stay out of the legend.
 LEGEND_MIN_SHARE = 0.005
@@ -67,7 +69,19 @@ def camera_for(landscape, params: ViewParams | dict) -> Camera:
             return float(dem.max())
         return float(dem[max(r - 7, 0):r + 8, max(c - 7, 0):c + 8].max())
 
-    return make_camera(params, _poi(landscape, params), max(rows, cols) * cs, ground_at)
+    mean = float(dem.mean())
+
+    def terrain_at(x: float, y: float) -> float:
+        """The terrain under (x, y): the highest of the cells around, so the eye clears a slope
+        too; outside the landscape the apron's (scene.apron_mesh: the edge levelling off)."""
+        c = int(np.clip(x // cs, 0, cols - 1))
+        r = int(np.clip(rows - 1 - y // cs, 0, rows - 1))
+        z = float(dem[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2].max())
+        beyond = math.hypot(max(0.0, -x, x - cols * cs), max(0.0, -y, y - rows * cs))
+        level = math.exp(-beyond / APRON_LEVELLING_M)
+        return z * level + mean * (1 - level)
+
+    return make_camera(params, _poi(landscape, params), max(rows, cols) * cs, ground_at, terrain_at)
 
 
 def _legend(data, cam: Camera, highlight: bool, palette: dict[int, tuple]) -> list[LegendEntry]:

@@ -17,6 +17,8 @@ Conventions (deegree3 WPVS ``GetView``; the OGC WTS 0.3.2 draft differs where no
   negative; we follow deegree3. Default 20: the horizon and some sky in view.
 * ``distance``: metres from observer to POI, > 0. Default: near enough that the landscape fills
   the bottom of the image (or, looking steeply down, all of it in view).
+* The observer never stands under the terrain: an eye that would (a negative pitch, a ridge
+  between observer and POI) is raised to 2 m above the ground there, still looking at the POI.
 * ``aov``: the **full vertical angle of view**, degrees, 0 < aov < 180 (deegree3 passes it
   to its frustum as fovy). WTS 0.3.2 calls it the "breadth of landscape", i.e. horizontal;
   we follow deegree3. The horizontal angle follows from width / height.
@@ -263,8 +265,15 @@ def framing_distance(extent: float, pitch: float, aov: float) -> float:
     return min(0.5 * extent / fill, whole) if fill > 0.05 else whole
 
 
-def make_camera(params: ViewParams, poi: np.ndarray, extent: float, ground_at) -> Camera:
-    """Resolve the observer. ``ground_at(x, y)`` gives the terrain height (for the near plane)."""
+#: The least height of the observer above the terrain (m): a person's eye.
+MIN_EYE_CLEARANCE = 2.0
+
+
+def make_camera(params: ViewParams, poi: np.ndarray, extent: float, ground_at, terrain_at=None) -> Camera:
+    """Resolve the observer. ``ground_at(x, y)``: the highest terrain near (x, y), for the near
+    plane; ``terrain_at(x, y)``: the terrain under (x, y). An eye that would be under the
+    terrain (a negative pitch, a POI in a valley behind a ridge) is raised to
+    MIN_EYE_CLEARANCE above it and looks at the POI from there."""
     yaw, pitch, roll = (math.radians(params.yaw % 360), math.radians(params.pitch),
                         math.radians(params.roll % 360))
     distance = params.distance or framing_distance(extent, params.pitch, params.aov)
@@ -275,6 +284,17 @@ def make_camera(params: ViewParams, poi: np.ndarray, extent: float, ground_at) -
         c, s = math.cos(roll), math.sin(roll)
         right, up = c * right - s * up, s * right + c * up
     eye = poi - forward * distance
+    if terrain_at is not None:
+        floor = terrain_at(eye[0], eye[1]) + MIN_EYE_CLEARANCE
+        if eye[2] < floor:
+            eye = np.array([eye[0], eye[1], floor])
+            forward = (poi - eye) / np.linalg.norm(poi - eye)
+            up = np.cross(right, forward)
+            up /= np.linalg.norm(up)
+            if roll:
+                c, s = math.cos(roll), math.sin(roll)
+                right, up = c * right - s * up, s * right + c * up
+            distance = float(np.linalg.norm(poi - eye))
     clearance = eye[2] - ground_at(eye[0], eye[1])
     near = float(np.clip(0.3 * clearance, 0.5, 0.25 * distance))
     far = max(distance + 2.5 * extent, 0.0) + 100_000.0   # the apron reaches the horizon

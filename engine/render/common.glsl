@@ -7,7 +7,7 @@ layout(std140) uniform View {
     vec4 u_eye;          // xyz eye, w focal length in pixels
     vec4 u_sun;          // xyz towards the sun, w light strength (dusk < 1)
     vec4 u_sun_rgb;      // rgb sunlight, w ambient strength
-    vec4 u_zenith;       // rgb sky at the zenith
+    vec4 u_zenith;       // rgb sky at the zenith, w the sun's glow in the sky (0 once it has set)
     vec4 u_horizon;      // rgb sky at the horizon, w visibility (m) for haze
     vec4 u_grid;         // rows, cols, cellsize, tree line
     vec4 u_screen;       // width, height, 1 / width, 1 / height
@@ -81,7 +81,7 @@ vec3 sky_colour(vec3 dir) {
     vec3 col = mix(u_horizon.rgb, u_zenith.rgb, sqrt(e) * (1.15 - 0.15 * e));
     float s = max(dot(dir, u_sun.xyz), 0.0);
     float s2 = s * s, s8 = s2 * s2 * s2 * s2;
-    col += u_sun_rgb.rgb * (0.22 * s8 * s2 + 0.7 * pow(s, 600.0));
+    col += u_sun_rgb.rgb * (u_zenith.w * (0.22 * s8 * s2 + 0.7 * pow(s, 600.0)));
     return mix(col, u_background.rgb, u_forward.w);
 }
 
@@ -89,7 +89,7 @@ vec3 sky_colour(vec3 dir) {
 vec3 haze_colour(vec3 dir) {
     float s = max(dot(normalize(vec3(dir.xy, 1e-4)), u_sun.xyz), 0.0);
     float s2 = s * s;
-    return mix(u_horizon.rgb + u_sun_rgb.rgb * 0.12 * s2 * s2 * s2, u_background.rgb, u_forward.w);
+    return mix(u_horizon.rgb + u_sun_rgb.rgb * (0.12 * u_zenith.w * s2 * s2 * s2), u_background.rgb, u_forward.w);
 }
 
 // The ground's surface at p, one texture for one filtered fetch: the terrain normal's x and y

@@ -31,6 +31,9 @@ THIN_FLOOR = 0.1
 #: whole 4 x 4 pixel blocks, so triangles much smaller than that waste most of their shading.
 TERRAIN_EDGE_PX = 8.0
 
+#: Haze never hides the POI: the visibility (m) is at least this many times the view's distance.
+HAZE_VIEW_DISTANCES = 3.0
+
 #: Size of the View uniform block: two mat4 and fifteen vec4.
 VIEW_BLOCK_BYTES = 4 * (2 * 16 + 15 * 4)
 
@@ -180,6 +183,7 @@ class Lighting:
     sun_rgb: tuple
     zenith: tuple
     horizon: tuple
+    glow: float = 1.0      # the sun's disc and halo in the sky: 1 by day, 0 once it has set
 
 
 def _mix(a: tuple, b: tuple, t: float) -> tuple:
@@ -195,7 +199,8 @@ def lighting(when: str, lat: float, lon: float) -> Lighting:
     zenith = _mix(_mix((0.22, 0.33, 0.58), (0.27, 0.47, 0.78), low), (0.08, 0.11, 0.24), dusk)
     horizon = _mix(_mix((0.90, 0.74, 0.60), (0.74, 0.82, 0.90), low), (0.42, 0.36, 0.42), dusk)
     return Lighting(sun=sun_vector(azimuth, max(elevation, MIN_SUN_ELEVATION)),
-                    strength=1.0 - 0.6 * dusk, sun_rgb=sun_rgb, zenith=zenith, horizon=horizon)
+                    strength=1.0 - 0.6 * dusk, sun_rgb=sun_rgb, zenith=zenith, horizon=horizon,
+                    glow=float(np.clip(1.0 + elevation / 2.0, 0.0, 1.0)))  # gone 2 degrees below
 
 
 def view_block(cam: Camera, light: Lighting, data: SceneData, *, highlight: bool,
@@ -207,8 +212,10 @@ def view_block(cam: Camera, light: Lighting, data: SceneData, *, highlight: bool
         *cam.eye, cam.focal_px,
         *light.sun, light.strength,
         *light.sun_rgb, ambient,
-        *light.zenith, 0.0,
-        *light.horizon, visibility,
+        *light.zenith, light.glow,
+        # haze relative to the view as well: a distant or telephoto observer still sees the
+        # landscape (through haze), not a wall of it
+        *light.horizon, max(visibility, HAZE_VIEW_DISTANCES * float(np.linalg.norm(cam.poi - cam.eye))),
         data.rows, data.cols, data.cellsize, data.tree_line,
         cam.width, cam.height, 1 / cam.width, 1 / cam.height,
         *cam.right, 1.0 if highlight else 0.0,

@@ -432,6 +432,8 @@ def sun_shadows(data: "SceneData", sun: np.ndarray) -> np.ndarray:
 
 #: Distances (m) of the apron's rings beyond the landscape's edge.
 APRON_RINGS = (0.0, 400.0, 1600.0, 6000.0, 25000.0, 90000.0)
+#: How far (m) beyond the edge the apron's heights level off to their mean (by 1/e).
+APRON_LEVELLING_M = 3000.0
 
 
 def apron_mesh(heights: np.ndarray, cellsize: float) -> tuple[np.ndarray, np.ndarray]:
@@ -450,7 +452,7 @@ def apron_mesh(heights: np.ndarray, cellsize: float) -> tuple[np.ndarray, np.nda
     out /= np.linalg.norm(out, axis=1, keepdims=True)
     verts = []
     for d in APRON_RINGS:
-        level = np.exp(-d / 3000.0)
+        level = np.exp(-d / APRON_LEVELLING_M)
         height = z * level + z.mean() * (1 - level) - 0.3 * (d > 0)
         verts.append(np.stack([x + out[:, 0] * d, y + out[:, 1] * d, height], -1))
     verts = np.concatenate(verts)

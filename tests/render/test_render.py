@@ -341,3 +341,44 @@ def test_forest_casts_a_shadow_away_from_a_low_sun(landscape):
     lit = sun_shadows(flat, low_west)
     assert (lit[60:70, 71:74] == 0).all() and (lit[60:70, 78:] == 255).all() and (lit[60:70, :59] == 255).all()
     assert (sun_shadows(flat, sun_vector(270.0, 80.0))[:, 71:] == 255).all()
+
+
+@pytest.mark.parametrize("pitch, distance", [(-30, None), (-5, 3000), (2, 2500), (-89, 50)])
+def test_the_observer_never_stands_under_the_ground(landscape, pitch, distance):
+    """An eye that the camera parameters would put under the terrain is lifted above it, and
+    still looks at the POI: the view shows the landscape from the ground, not from inside."""
+    params = ViewParams(pitch=pitch, distance=distance, **SMALL)
+    cam = camera_for(landscape, params)
+    rows, cols = landscape.dem.shape
+    cs = landscape.cellsize
+    c = int(np.clip(cam.eye[0] // cs, 0, cols - 1))
+    r = int(np.clip(rows - 1 - cam.eye[1] // cs, 0, rows - 1))
+    assert cam.eye[2] >= landscape.dem[r, c] + 1.9
+    to_poi = (cam.poi - cam.eye) / np.linalg.norm(cam.poi - cam.eye)
+    assert np.allclose(cam.forward, to_poi, atol=1e-9)
+    img = decode(render_view(landscape, "baseline", ViewParams(pitch=pitch, distance=distance, format="png",
+                                                               **SMALL)))
+    assert classify(img).mean() > 0 and img.std() > 10  # a view of something, not one colour
+
+
+def test_a_distant_or_telephoto_observer_still_sees_the_landscape(landscape):
+    """Haze is a depth cue, not a wall: the landscape stands out of it however far away."""
+    for params in (ViewParams(distance=100_000, pitch=20, format="png", **SMALL),
+                   ViewParams(aov=5, format="png", **SMALL)):
+        img = decode(render_view(landscape, "baseline", params)).astype(float)
+        cam = camera_for(landscape, params)
+        px, py, _ = cam.project(cam.poi[None, :])
+        x, y = int(px[0]), int(py[0])
+        patch = img[y - 2:y + 3, x - 8:x + 9]
+        assert img.std(axis=(0, 1)).max() > 15 and patch.std(axis=(0, 1)).max() > 3
+
+
+def test_no_sun_in_the_night_sky(landscape):
+    """Below the horizon the sun lights the view as dusk, but draws no disc or halo."""
+    def sky_peak(when):
+        img = decode(render_view(landscape, "baseline", ViewParams(datetime=when, pitch=5, yaw=0, aov=90,
+                                                                   format="png", **SMALL))).astype(float)
+        return img[:40].sum(axis=2).max()
+    dusk_sun = sky_peak("2025-06-21T20:40:00")   # low in the north-west, in view at aov 90
+    night = sky_peak("2025-06-21T23:30:00")
+    assert night < 0.8 * dusk_sun, (night, dusk_sun)
