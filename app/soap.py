@@ -29,7 +29,7 @@ from spyne.interface.wsdl import Wsdl11
 from spyne.protocol.soap import Soap11
 from spyne.server.wsgi import WsgiApplication
 
-from engine.errors import EngineError, InputError
+from engine.errors import Busy, EngineError, InputError
 from engine.store import regions
 
 from .api.common import public_base
@@ -47,7 +47,9 @@ class Region(ComplexModel):
     scenarios = Array(Unicode)
 
 
-def _fault(e: Exception) -> Fault:
+def _fault(e: Exception, ctx=None) -> Fault:
+    if isinstance(e, Busy) and ctx is not None:  # as REST's 503: when to ask again
+        ctx.transport.resp_headers["Retry-After"] = str(e.retry_after_s)
     if isinstance(e, EngineError):
         return Fault(faultcode=soap_faultcode(e), faultstring=str(e))
     return Fault(faultcode="Server", faultstring="internal error")
@@ -70,7 +72,7 @@ def make_service(store, settings):
                 data, _, _ = store.view(landscape, scenario or "baseline", params)
                 return [data]
             except Exception as e:
-                raise _fault(e) from None
+                raise _fault(e, ctx) from None
 
         @rpc(Unicode(min_occurs=1, nillable=False), Unicode(min_occurs=1, nillable=False), _returns=Unicode)
         def GetGrid(ctx, landscape, layer):
@@ -255,6 +257,9 @@ def readable_schema_fault(body: bytes, headers: list) -> tuple[bytes, list]:
     missing = re.match(r"This element is not expected\. Expected is \( (?:\{[^}]*\})?(\w+) \)", rule)
     if missing:  # spyne's words for a required element left out
         field, rule = missing.group(1), f"required (found {field} in its place)"
+    if rule.startswith("This element is not expected"):  # document/literal: a sequence, in order
+        rule = "not expected here (elements go in the WSDL's order). " + rule.partition(". ")[2]
+    rule = re.sub(r"\{[^}]*\}", "", rule)
     value = re.match(r"'([^']*)'(.*)", rule, re.S)
     if value and len(value.group(1)) > 40:
         rule = f"'{value.group(1)[:40]}...'{value.group(2)}"

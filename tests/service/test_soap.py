@@ -150,6 +150,8 @@ UTF16_DOCTYPE = envelope(f"<tns:ListRegions {TNS}/>").replace(
     (envelope(f"<tns:GetView {TNS}><tns:width>64</tns:width></tns:GetView>").encode(), "landscape: required"),
     (envelope(f"<tns:GetView {TNS}><tns:landscape>DE14</tns:landscape><tns:width>abc</tns:width></tns:GetView>")
      .encode(), "width: 'abc' is not a valid value"),
+    (envelope(f"<tns:GetView {TNS}><tns:landscape>DE14</tns:landscape><tns:width>64</tns:width>"
+              "<tns:yaw>1</tns:yaw></tns:GetView>").encode(), "yaw: not expected here (elements go in the WSDL's order)"),
     (envelope(f"<tns:CreateLandscape {TNS}><tns:spec>{'[' * 50000}{']' * 50000}</tns:spec></tns:CreateLandscape>")
      .encode(), "spec: not a landscape spec: nested too deeply"),
 ])
