@@ -25,7 +25,7 @@ __all__ = ["RENDERER_VERSION", "ViewParams", "POI", "Camera", "camera_for", "ren
            "start", "stop"]
 
 #: Part of every view's cache key: bump whenever the same input would give other bytes.
-RENDERER_VERSION = "6"
+RENDERER_VERSION = "7"
 
 #: Land uses covering less than this share of the cells in view stay out of the legend.
 LEGEND_MIN_SHARE = 0.005

@@ -82,7 +82,7 @@ void main() {
 #ifdef TERRAIN_ALPINE
     // above the tree line: alpine meadow, then rock on the steeper ground, then snow
     float alpine = smoothstep(u_grid.w - 60.0, u_grid.w + 120.0, v_ground + 60.0 * (noise - 0.5));
-    alpine *= (lu >= 4u && lu <= 7u) ? 1.0 : 0.0;
+    alpine *= (lu == 4u || lu == 6u || lu == 7u) ? 1.0 : 0.0;   // forest stays forest: its legend says so
     col = mix(col, mix(vec3(0.47, 0.52, 0.30), rock, smoothstep(0.05, 0.25, slope)), alpine);
     float snow = smoothstep(u_grid.w + 650.0, u_grid.w + 800.0, v_ground + 80.0 * noise) * (1.0 - smoothstep(0.25, 0.4, slope));
     col = mix(col, vec3(0.93, 0.95, 0.98), snow);
