@@ -15,7 +15,7 @@ COPY app app
 RUN /opt/venv/bin/pip install --no-compile . \
  && /opt/venv/bin/python -m compileall -q /opt/venv/lib
 
-# --- runtime: python:3.11-slim (spyne 2.14 imports on 3.11 only), Mesa's EGL and its llvmpipe
+# --- runtime: python:3.11-slim (spyne 2.14 imports on 3.11 only), glvnd's EGL and OpenGL, Mesa's llvmpipe
 # driver for headless OpenGL on the CPU (on an NVIDIA GPU the container toolkit adds its own
 # EGL: docker/compose.gpu.yaml), libgomp1 for numba's threading layer.
 FROM python:3.11-slim
@@ -23,7 +23,7 @@ FROM python:3.11-slim
 # break the build at each one, so they are taken at their current bookworm version.
 # hadolint ignore=DL3008
 RUN apt-get update \
- && apt-get install -y --no-install-recommends libegl1 libgl1-mesa-dri libgomp1 \
+ && apt-get install -y --no-install-recommends libegl1 libopengl0 libgl1-mesa-dri libgomp1 \
  && rm -rf /var/lib/apt/lists/*
 RUN useradd --system --uid 10001 --user-group --create-home --home-dir /home/siat siat \
  && install -d -o siat -g siat /var/cache/siat /var/cache/numba

@@ -7,9 +7,9 @@ cd "$(dirname "$0")/.."
 need=()
 have_pkg() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
 extras="${1:-}"
-# EGL + Mesa's llvmpipe for headless OpenGL; libgomp1 for numba's threading layer; the tests
+# EGL and OpenGL (glvnd's libEGL.so.1, libOpenGL.so.0) + Mesa's llvmpipe for headless OpenGL; libgomp1 for numba's threading layer; the tests
 # also start real redis-server processes (the shared cache across replicas).
-pkgs=(libegl1 libgl1-mesa-dri libgomp1 ca-certificates)
+pkgs=(libegl1 libopengl0 libgl1-mesa-dri libgomp1 ca-certificates)
 [ "$extras" = "test" ] && pkgs+=(redis-server)
 for p in "${pkgs[@]}"; do have_pkg "$p" || need+=("$p"); done
 PY=""

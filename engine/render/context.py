@@ -18,8 +18,28 @@ from typing import Any, Callable
 
 from ..errors import RenderUnavailable
 
-PACKAGES_HINT = ("install the Debian packages libegl1 and libgl1-mesa-dri "
-                 "(Mesa's EGL and its llvmpipe driver, which renders on the CPU)")
+PACKAGES_HINT = ("install the Debian packages libegl1, libopengl0 and libgl1-mesa-dri "
+                 "(glvnd's EGL and OpenGL, Mesa's llvmpipe driver, which renders on the CPU)")
+
+# moderngl's EGL backend (glcontext) opens the unversioned libEGL.so/libGL.so by default, which only
+# the -dev packages install. The versioned sonames are what the runtime packages ship: glvnd's
+# libOpenGL.so.0 (libopengl0: OpenGL without GLX) first, libGL.so.1 (libgl1) where only that is
+# there, the unversioned names last (a machine with the -dev packages, or another libGL layout).
+LIBRARY_PAIRS = (("libOpenGL.so.0", "libEGL.so.1"), ("libGL.so.1", "libEGL.so.1"),
+                 ("libGL.so", "libEGL.so"))
+
+
+def create_context():
+    """A standalone EGL context from the first loadable pair of versioned GL/EGL libraries."""
+    import moderngl
+
+    errors = []
+    for libgl, libegl in LIBRARY_PAIRS:
+        try:
+            return moderngl.create_standalone_context(backend="egl", libgl=libgl, libegl=libegl)
+        except Exception as e:  # noqa: BLE001 - try the next pair; all failures are reported
+            errors.append(f"{libgl}/{libegl}: {e}")
+    raise RuntimeError("; ".join(errors))
 
 
 class RenderThread:
@@ -66,8 +86,7 @@ class RenderThread:
 
     def _main(self) -> None:
         try:
-            import moderngl
-            ctx = moderngl.create_standalone_context(backend="egl")
+            ctx = create_context()
             self.info = dict(renderer=ctx.info["GL_RENDERER"], version=ctx.info["GL_VERSION"])
         except Exception as e:  # noqa: BLE001 - any failure here means: no OpenGL on this machine
             self._failure = f"OpenGL (EGL) could not start: {e}; {PACKAGES_HINT}"

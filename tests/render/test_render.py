@@ -270,7 +270,7 @@ def test_no_egl_is_a_clear_error():
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     out = subprocess.run([sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "UNAVAILABLE" in out.stdout and "libegl1" in out.stdout and "libgl1-mesa-dri" in out.stdout
+    assert "UNAVAILABLE" in out.stdout and all(p in out.stdout for p in ("libegl1", "libopengl0", "libgl1-mesa-dri"))
 
 
 def test_version_is_a_string():
