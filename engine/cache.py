@@ -20,8 +20,9 @@ import time
 import urllib.parse
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future
 from typing import Protocol
+
+from .flight import SingleFlight
 
 log = logging.getLogger("engine.cache")
 
@@ -491,11 +492,10 @@ class LayeredCache:
         self._lock_layer = next((layer for layer in self.layers if hasattr(layer, "try_lock")), None)
         self.lock_ttl_s = lock_ttl_s
         self.poll_s = poll_s
-        self._flights: dict[str, Future] = {}
-        self._flights_lock = threading.Lock()
+        self._flights = SingleFlight()
         self._counts_lock = threading.Lock()
         self._hits = dict.fromkeys(names, 0)
-        self._misses = self._produced = self._coalesced = 0
+        self._misses = self._produced = 0
 
     def _lookup(self, key: str) -> tuple[bytes, str] | None:
         for i, layer in enumerate(self.layers):
@@ -548,32 +548,14 @@ class LayeredCache:
         if found is not None:
             self._count(found)
             return found[0], True
-        with self._flights_lock:
-            flight = self._flights.get(key)
-            leader = flight is None
-            if leader:
-                flight = self._flights[key] = Future()
-        if not leader:
-            with self._counts_lock:
-                self._coalesced += 1
-            data, hit = flight.result()
-            return data, hit
-        try:
-            found = self._lookup(key)  # a flight that ended just before ours may have filled it
-            if found is not None:
-                self._count(found)
-                result = found[0], True
-            else:
-                result = self._create(key, producer)
-        except BaseException as exc:
-            flight.set_exception(exc)
-            raise
-        else:
-            flight.set_result(result)
-            return result
-        finally:
-            with self._flights_lock:
-                del self._flights[key]
+        return self._flights.run(key, lambda: self._lookup_or_create(key, producer))[0]
+
+    def _lookup_or_create(self, key: str, producer: Callable[[], bytes]) -> tuple[bytes, bool]:
+        found = self._lookup(key)  # a flight that ended just before ours may have filled it
+        if found is not None:
+            self._count(found)
+            return found[0], True
+        return self._create(key, producer)
 
     def _create(self, key: str, producer: Callable[[], bytes]) -> tuple[bytes, bool]:
         lock, token = self._lock_layer, None
@@ -621,7 +603,7 @@ class LayeredCache:
         layers = {layer.name: layer.stats() for layer in self.layers}
         with self._counts_lock:
             return {"hits": dict(self._hits), "misses": self._misses, "produced": self._produced,
-                    "coalesced": self._coalesced,
+                    "coalesced": self._flights.joined,
                     "errors": sum(s.get("errors", 0) for s in layers.values()), "layers": layers}
 
 

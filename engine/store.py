@@ -18,6 +18,7 @@ from . import __version__
 from .cache import LayeredCache, cache_key
 from .errors import Busy, NotFoundError, SpecError
 from .export import header, layer, layer_names, report_json
+from .flight import SingleFlight
 from .grids import PRJ_WKT, to_ascii
 from .landscape import Landscape, generate
 from .spec import LandscapeSpec, parse_spec, preset_spec, presets, spec_key
@@ -43,8 +44,8 @@ class LandscapeStore:
         self._ids: dict[str, tuple[LandscapeSpec, str]] = {}
         self._memo_size = memo_size
         self._lock = threading.Lock()
-        self._flights: dict[str, Future] = {}
-        self._pending: dict[str, Future] = {}  # renders under way, by view key
+        self._generating = SingleFlight()  # landscapes, by spec key
+        self._rendering = SingleFlight()  # renders under way, by view key (they outlive a request that gave up)
         self._abandoned: set[str] = set()  # renders whose request gave up (Busy): they cache themselves
         self._renders = ThreadPoolExecutor(max_workers=2, thread_name_prefix="view")
 
@@ -92,27 +93,16 @@ class LandscapeStore:
             if key in self._memo:
                 self._memo.move_to_end(key)
                 return self._memo[key]
-            flight = self._flights.get(key)
-            leader = flight is None
-            if leader:
-                flight = self._flights[key] = Future()
-        if not leader:
-            return flight.result()
-        try:
-            t = time.perf_counter()
-            ls = generate(spec)
-            self.on_generate(time.perf_counter() - t)
-        except BaseException as e:
-            flight.set_exception(e)
-            raise
-        finally:
-            with self._lock:
-                self._flights.pop(key, None)
+        return self._generating.run(key, lambda: self._generate(key, spec))[0]
+
+    def _generate(self, key: str, spec: LandscapeSpec) -> Landscape:
+        t = time.perf_counter()
+        ls = generate(spec)
+        self.on_generate(time.perf_counter() - t)
         with self._lock:
             self._memo[key] = ls
             while len(self._memo) > self._memo_size:
                 self._memo.popitem(last=False)
-        flight.set_result(ls)
         return ls
 
     def scenarios(self, ident: str) -> list[str]:
@@ -180,11 +170,10 @@ class LandscapeStore:
             self.on_render(time.perf_counter() - t)
             return out
 
-        with self._lock:  # a render that outlasted an earlier request is waited for, not redone
-            future = self._pending.get(key)
-            if future is None:
-                future = self._pending[key] = self._renders.submit(job)
-                future.add_done_callback(lambda f: self._landed(key, f))
+        # a render that outlasted an earlier request is waited for, not redone
+        future, started = self._rendering.join(key, lambda: self._renders.submit(job))
+        if started:
+            future.add_done_callback(lambda f: self._landed(key, f))
         try:
             return future.result(timeout=self.render_timeout_s)
         except FutureTimeout:
@@ -199,7 +188,6 @@ class LandscapeStore:
         """A render is done. If its request gave up waiting, it goes into the cache here; else
         the request's get_or_create caches it (once: a second write would be wasted I/O)."""
         with self._lock:
-            self._pending.pop(key, None)
             abandoned = key in self._abandoned
             self._abandoned.discard(key)
         if abandoned and not future.cancelled() and future.exception() is None:
