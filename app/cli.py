@@ -130,23 +130,19 @@ def render(
     background: Optional[str] = typer.Option(None, "--background", help="sky colour, hex: #87ceeb"),
 ):
     """Render a perspective view of a landscape to a JPEG or PNG file."""
-    from engine.errors import InputError
+    from app.params import IMAGE_SUFFIXES, view_params
     from engine.grids import atomic_write
     from engine.landscape import generate as make
-    from engine.render import ViewParams, render_view
+    from engine.render import render_view
     suffix = out.suffix.lower().lstrip(".")
-    formats = {"jpg": "jpeg", "jpeg": "jpeg", "png": "png"}
-    if suffix not in formats:
+    if suffix not in IMAGE_SUFFIXES:
         raise InputError(("--out", "must end in .jpg, .jpeg or .png"))
     if out.is_dir():
         raise InputError(("--out", f"{out} is a directory; give an image file name"))
-    given = {"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov, "roll": roll,
-             "width": width, "height": height, "datetime": datetime, "quality": quality,
-             "highlight": highlight, "legend": legend, "background": background, "format": formats[suffix]}
-    if poi is not None:
-        from app.api.landscapes import _poi
-        given["poi"] = _poi(poi)
-    params = ViewParams.parse({k: v for k, v in given.items() if v is not None})
+    params = view_params({"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov,
+                          "roll": roll, "width": width, "height": height, "datetime": datetime,
+                          "quality": quality, "poi": poi, "highlight": highlight, "legend": legend,
+                          "background": background, "format": IMAGE_SUFFIXES[suffix]})
     sp = load_spec(region, spec, seed, n)
     if scenario not in sp.scenarios:
         from engine.errors import NotFoundError
@@ -268,7 +264,7 @@ def _env_settings():
 
 def _warm_jobs(regions, scenarios, styles, yaws, sizes, settings) -> list[tuple[str, str, dict]]:
     """(region, scenario, view params) of every view to warm, in region order; each checked."""
-    from engine.render import ViewParams
+    from app.params import view_params
     from engine.spec import presets
     known = presets()
     codes = _names(regions, "--regions") if regions else list(known)
@@ -299,7 +295,7 @@ def _warm_jobs(regions, scenarios, styles, yaws, sizes, settings) -> list[tuple[
     options = {"style": "--styles", "yaw": "--yaws", "width": "--sizes", "height": "--sizes"}
     for v in views:  # a bad style or size is an InputError naming the option, before any work
         try:
-            ViewParams.parse(v)
+            view_params(v)
         except InputError as e:
             raise InputError([(f"{options.get(f, f)} ({f})", r) for f, r in e.problems]) from None
     return [(c, sc, v) for c in codes for sc in known[c]["scenarios"] if wanted is None or sc in wanted
@@ -317,11 +313,12 @@ def _warm_slice(jobs, done) -> None:
     """Render what is missing of `jobs` into the configured cache; done(hit) after each view.
     The cache's single flight (and Redis lock) keeps a view from being rendered twice at once."""
     from app.main import build_store
-    from engine.render import ViewParams, render_view
+    from app.params import view_params
+    from engine.render import render_view
     store = build_store(_env_settings())
     try:
         for ident, scenario, given in jobs:
-            params = ViewParams.parse({**given, "format": "jpeg"})
+            params = view_params({**given, "format": "jpeg"})
             key = store.view_key(ident, scenario, params)
             _, hit = store.cache.get_or_create(  # no render timeout: a batch job waits
                 key, lambda: render_view(store.landscape(ident), scenario, params))

@@ -33,8 +33,8 @@ from engine.errors import Busy, EngineError, InputError
 from engine.store import regions
 
 from .api.common import public_base
-from .api.landscapes import view_params
 from .errors import soap_faultcode
+from .params import view_params
 
 TNS = "urn:siat:landscapes"
 ENV = "http://schemas.xmlsoap.org/soap/envelope/"
@@ -68,7 +68,7 @@ def make_service(store, settings):
                      "roll": roll, "width": width, "height": height, "quality": quality,
                      "highlight": highlight, "legend": legend, "datetime": datetime, "format": "jpeg"}
             try:
-                params = view_params(settings.max_size, {k: v for k, v in given.items() if v is not None})
+                params = view_params(given, settings.max_size)
                 data, _, _ = store.view(landscape, scenario or "baseline", params)
                 return [data]
             except Exception as e:

@@ -45,7 +45,7 @@ class LandscapeStore:
         self._memo_size = memo_size
         self._lock = threading.Lock()
         self._generating = SingleFlight()  # landscapes, by spec key
-        self._rendering = SingleFlight()  # renders under way, by view key (they outlive a request that gave up)
+        self._rendering = SingleFlight()  # renders under way, by view key (outliving a request that gave up)
         self._abandoned: set[str] = set()  # renders whose request gave up (Busy): they cache themselves
         self._renders = ThreadPoolExecutor(max_workers=2, thread_name_prefix="view")
 

@@ -2,7 +2,7 @@
 FastAPI's routing and parameter machinery (which costs more than the hit itself); anything
 else (a miss, a new id, an error to explain) goes on to the routes, which say it properly.
 
-The query is read by the same view_request the route uses, so both see the same view.
+The query is read by the same app.params.view_request the route uses, so both see the same view.
 """
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from urllib.parse import parse_qsl
 from engine.errors import EngineError
 from engine.store import VIEW_FORMATS
 
+from ..params import view_request
 from .common import CACHE_CONTROL, etag_matches, etag_of
-from .landscapes import view_request
 
 VIEW_PATH = re.compile(r"^/api/v1/landscapes/([^/]+)/views/([^/]+)$")
 
@@ -35,7 +35,7 @@ class CacheFront:
             return False
         try:
             query = dict(parse_qsl(scope["query_string"].decode("latin-1"), keep_blank_values=True))
-            scenario, params = view_request(self.fastapi_app.state.settings.max_size, name, query)
+            scenario, params = view_request(name, query, self.fastapi_app.state.settings.max_size)
             key = store.view_key(ident, scenario, params)
         except EngineError:
             return False  # the route explains it

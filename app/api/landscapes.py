@@ -1,26 +1,20 @@
 """/api/v1: regions, styles, land uses, landscapes, their grids and their views."""
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Query, Request, Response
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
-from engine.errors import InputError, NotFoundError
 from engine.landuse import LAND_USES, SUB_LAND_USES
 from engine.store import GRID_FORMATS, VIEW_FORMATS, regions
 
+from ..params import STYLES, split_suffix, view_request
 from .common import cached, not_modified, store
 
 router = APIRouter(prefix="/api/v1", tags=["landscapes"])
 
-STYLES = [
-    {"id": "realistic", "title": "Realistic", "role": "L-VIS: lit terrain, individual trees, buildings, haze"},
-    {"id": "schematic", "title": "Schematic", "role": "Lenné3D: an illustration, flat colours and outlines"},
-]
-VIEW_SUFFIXES = {"jpg": "jpeg", "jpeg": "jpeg", "png": "png"}
 
 
 @router.get("/regions", summary="The preset NUTS x regions of the report's Table 1")
@@ -59,7 +53,7 @@ def get_landscape(request: Request, ident: str) -> Response:
 @router.get("/landscapes/{ident}/grids/{name}", summary="A grid layer: .asc (ESRI ASCII), .prj, .tif (GeoTIFF)",
             response_class=Response)
 async def get_grid(request: Request, ident: str, name: str) -> Response:
-    layer, fmt = _split(name, GRID_FORMATS, "grid")
+    layer, fmt = split_suffix(name, GRID_FORMATS, "grid")
     return await answer(request, ident, lambda s: s.grid_key(ident, layer, fmt), lambda s: s.grid(ident, layer, fmt),
                         GRID_FORMATS[fmt], filename=f"{ident}-{name}")
 
@@ -100,57 +94,8 @@ async def get_view(request: Request, ident: str, name: str,
                    highlight: bool = False, legend: bool = False,
                    poi: str | None = Query(None, description="x,y[,z] in landscape-local metres"),
                    background: str | None = Query(None, description="sky colour, hex RRGGBB")) -> Response:
-    # the declared parameters document and type-check the query; view_request reads it, the
-    # same way app.api.front does for hits
-    scenario, params = view_request(request.app.state.settings.max_size, name, request.query_params)
+    # the declared parameters document and type-check the query (a test holds them to
+    # app.params.VIEW_QUERY); view_request reads it, as app.api.front does for hits
+    scenario, params = view_request(name, request.query_params, request.app.state.settings.max_size)
     return await answer(request, ident, lambda s: s.view_key(ident, scenario, params),
                         lambda s: s.view(ident, scenario, params), VIEW_FORMATS[params.format])
-
-
-VIEW_QUERY = ("style", "yaw", "pitch", "distance", "aov", "roll", "width", "height", "datetime", "quality",
-              "highlight", "legend", "background")
-
-
-def view_request(limit: int, name: str, query: Mapping[str, str]):
-    """(scenario, ViewParams) of a view's file name and query string."""
-    scenario, fmt = _split(name, VIEW_SUFFIXES, "view")
-    given = {k: query[k] for k in VIEW_QUERY if k in query}
-    if "poi" in query:
-        given["poi"] = _poi(query["poi"])
-    given["format"] = VIEW_SUFFIXES[fmt]
-    return scenario, view_params(limit, given)
-
-
-def view_params(limit: int, given: dict):
-    """ViewParams within this service's limits (width and height <= limit)."""
-    from engine.render import ViewParams
-    params = ViewParams.parse(given)
-    if max(params.width, params.height) > limit and "width" not in given and "height" not in given:
-        scale = limit / max(params.width, params.height)  # the default size, shrunk to fit
-        params = ViewParams.parse({**given, "width": max(16, int(params.width * scale)),
-                                   "height": max(16, int(params.height * scale))})
-    problems = [(f, f"must be <= {limit} px on this service") for f in ("width", "height")
-                if getattr(params, f) > limit]
-    if problems:
-        raise InputError(problems)
-    return params
-
-
-def _poi(text: str | None):
-    if text is None:
-        return None
-    parts = text.split(",")
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        raise InputError(("poi", "must be x,y or x,y,z in metres")) from None
-    if len(values) not in (2, 3):
-        raise InputError(("poi", "must be x,y or x,y,z in metres"))
-    return dict(zip("xyz", values))
-
-
-def _split(name: str, formats: dict, what: str) -> tuple[str, str]:
-    base, dot, suffix = name.rpartition(".")
-    if not dot or suffix.lower() not in formats:
-        raise NotFoundError(f"{what} {name!r}: ends in one of {', '.join('.' + f for f in formats)}", "format")
-    return base, suffix.lower()

@@ -16,19 +16,23 @@ from fastapi import APIRouter, Request, Response
 
 from engine.errors import EngineError
 from engine.grids import lower_left
+from engine.render.camera import parse_hex_colour
 from engine.spec import DEFAULT_LOCATION
-from engine.store import regions
+from engine.store import VIEW_FORMATS, regions
 
 from ..errors import headers_for, status_for
+from ..params import IMAGE_SUFFIXES, STYLES, poi_values, view_params
 from .common import cached, not_modified, public_base, store
-from .landscapes import STYLES, view_params
 
 router = APIRouter(tags=["wpvs"])
 
 OWS = "http://www.opengis.net/ows/1.1"
 WPVS = "http://www.opengis.net/wpvs/1.0.0"
 XLINK = "http://www.w3.org/1999/xlink"
-FORMATS = {"image/jpeg": "jpeg", "image/jpg": "jpeg", "image/png": "png"}
+#: GetView's KVP keys and the ViewParams field (app.params) each one sets.
+VIEW_KVP = {"POI": "poi", "YAW": "yaw", "PITCH": "pitch", "DISTANCE": "distance", "AOV": "aov", "ROLL": "roll",
+            "WIDTH": "width", "HEIGHT": "height", "QUALITY": "quality", "BACKGROUNDCOLOR": "background",
+            "DATETIME": "datetime", "STYLES": "style", "OUTPUTFORMAT": "format"}
 ET.register_namespace("ows", OWS)
 ET.register_namespace("wpvs", WPVS)
 ET.register_namespace("xlink", XLINK)
@@ -76,14 +80,12 @@ def wpvs(request: Request) -> Response:
         status = 400 if status == 422 else status  # OGC clients expect 400 for a bad parameter
         field = getattr(e, "field", "") or ""
         code = ("InvalidParameterValue" if status < 500 else "NoApplicableCode")
-        return exception_report(OWSException(code, _KVP_NAME.get(field.split(".")[0], field.upper()), str(e),
+        return exception_report(OWSException(code, _LOCATOR.get(field.split(".")[0], field.upper()), str(e),
                                              status, headers_for(e)))
 
 
-_KVP_NAME = {"poi": "POI", "yaw": "YAW", "pitch": "PITCH", "distance": "DISTANCE", "aov": "AOV", "roll": "ROLL",
-             "width": "WIDTH", "height": "HEIGHT", "quality": "QUALITY", "background": "BACKGROUNDCOLOR",
-             "datetime": "DATETIME", "style": "STYLES", "format": "OUTPUTFORMAT",
-             "landscape": "DATASETS", "scenario": "DATASETS"}
+#: The key an engine error's field is reported under (its locator).
+_LOCATOR = {field: key for key, field in VIEW_KVP.items()} | {"landscape": "DATASETS", "scenario": "DATASETS"}
 
 
 def _float(kvp: dict, key: str) -> float | None:
@@ -115,18 +117,14 @@ def get_view(request: Request, kvp: dict) -> Response:
     ident, _, scenario = datasets[0].partition(":")
     scenario = scenario or "baseline"
     fmt = kvp.get("OUTPUTFORMAT", "image/jpeg").lower()
-    if fmt not in FORMATS:
+    if not (fmt.startswith("image/") and fmt.removeprefix("image/") in IMAGE_SUFFIXES):
         raise OWSException("InvalidParameterValue", "OUTPUTFORMAT", f"OUTPUTFORMAT {fmt!r}: use image/jpeg or image/png")
     style = (kvp.get("STYLES") or "realistic").split(",")[0].strip().lower() or "realistic"
-    given = {"style": style, "format": FORMATS[fmt]}
-    for key, name in (("YAW", "yaw"), ("PITCH", "pitch"), ("DISTANCE", "distance"), ("AOV", "aov"), ("ROLL", "roll")):
-        v = _float(kvp, key)
-        if v is not None:
-            given[name] = v
-    for key, name in (("WIDTH", "width"), ("HEIGHT", "height")):
-        v = _int(kvp, key)
-        if v is not None:
-            given[name] = v
+    given = {"style": style, "format": IMAGE_SUFFIXES[fmt.removeprefix("image/")]}
+    for key in ("YAW", "PITCH", "DISTANCE", "AOV", "ROLL"):
+        given[VIEW_KVP[key]] = _float(kvp, key)
+    for key in ("WIDTH", "HEIGHT"):
+        given[VIEW_KVP[key]] = _int(kvp, key)
     q = _float(kvp, "QUALITY")
     if q is not None:
         if not 0 < q <= 100:
@@ -138,33 +136,29 @@ def get_view(request: Request, kvp: dict) -> Response:
         given["datetime"] = kvp["DATETIME"]
     if kvp.get("POI"):
         given["poi"] = _poi(request, ident, kvp)
-    params = view_params(request.app.state.settings.max_size, given)
+    params = view_params(given, request.app.state.settings.max_size)
     key = store(request).view_key(ident, scenario, params)
     early = not_modified(request, key)
     if early:
         return early
     data, key, hit = store(request).view(ident, scenario, params)
-    return cached(data, key, hit, "image/jpeg" if params.format == "jpeg" else "image/png")
+    return cached(data, key, hit, VIEW_FORMATS[params.format])
 
 
 def _colour(text: str) -> str:
-    t = text.strip().lower()
-    for prefix in ("0x", "#"):
-        if t.startswith(prefix):
-            t = t[len(prefix):]
-    if len(t) != 6 or any(c not in "0123456789abcdef" for c in t):
-        raise OWSException("InvalidParameterValue", "BACKGROUNDCOLOR", f"BACKGROUNDCOLOR {text!r}: use 0xRRGGBB")
-    return t
+    """0xRRGGBB (deegree3, java.awt.Color.decode), #RRGGBB or RRGGBB, as ViewParams reads it."""
+    try:
+        parse_hex_colour(text)
+    except ValueError:
+        raise OWSException("InvalidParameterValue", "BACKGROUNDCOLOR", f"BACKGROUNDCOLOR {text!r}: use 0xRRGGBB") from None
+    return text
 
 
 def _poi(request: Request, ident: str, kvp: dict) -> dict:
-    parts = kvp["POI"].split(",")
     try:
-        xyz = [float(p) for p in parts]
+        xyz = poi_values(kvp["POI"])
     except ValueError:
-        xyz = []
-    if len(xyz) not in (2, 3):
-        raise OWSException("InvalidParameterValue", "POI", "POI must be x,y,z (for example 2570,2570,420)")
+        raise OWSException("InvalidParameterValue", "POI", "POI must be x,y,z (for example 2570,2570,420)") from None
     crs = kvp.get("CRS", "local").upper()
     if crs in ("EPSG:3035", "URN:OGC:DEF:CRS:EPSG::3035"):
         xll, yll = _origin(request, ident)

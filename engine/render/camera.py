@@ -45,6 +45,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from ..errors import InputError
 
 MIN_SIZE, MAX_SIZE = 16, 4096
+#: Image file suffixes (and format aliases) and the format each names.
+IMAGE_SUFFIXES = {"jpg": "jpeg", "jpeg": "jpeg", "png": "png"}
 MAX_DISTANCE = 200_000.0
 #: Midsummer afternoon: the sun in the south-west, high enough for colour, low enough for relief.
 DEFAULT_DATETIME = "2025-06-21T15:00:00"
@@ -84,16 +86,9 @@ class ViewParams(BaseModel):
     @classmethod
     def _poi_forms(cls, v: Any):
         """Also accept the KVP form "x,y[,z]" and an (x, y[, z]) sequence."""
-        if isinstance(v, str):
-            v = [p for p in v.split(",")]
-        if isinstance(v, (list, tuple)):
-            if len(v) not in (2, 3):
-                raise ValueError("poi must be x,y or x,y,z")
-            try:
-                nums = [float(p) for p in v]
-            except (TypeError, ValueError):
-                raise ValueError("poi must be numbers: x,y or x,y,z") from None
-            return {"x": nums[0], "y": nums[1], "z": nums[2] if len(nums) == 3 else None}
+        if isinstance(v, (str, list, tuple)):
+            xyz = poi_values(v)
+            return {"x": xyz[0], "y": xyz[1], "z": xyz[2] if len(xyz) == 3 else None}
         return v
 
     @field_validator("format", mode="before")
@@ -101,7 +96,7 @@ class ViewParams(BaseModel):
     def _format_aliases(cls, v: Any):
         if isinstance(v, str):
             v = v.lower().removeprefix("image/")
-            return "jpeg" if v == "jpg" else v
+            return IMAGE_SUFFIXES.get(v, v)
         return v
 
     @field_validator("background")
@@ -140,6 +135,18 @@ class ViewParams(BaseModel):
 def _input_error(e: ValidationError) -> InputError:
     return InputError([(".".join(str(p) for p in err["loc"]) or "params", err["msg"].removeprefix("Value error, "))
                        for err in e.errors()])
+
+
+def poi_values(v: str | list | tuple) -> list[float]:
+    """[x, y] or [x, y, z] of "x,y[,z]" or a sequence of numbers; ValueError otherwise."""
+    parts = v.split(",") if isinstance(v, str) else list(v)
+    try:
+        values = [float(p) for p in parts]
+    except (TypeError, ValueError):
+        values = []
+    if len(values) not in (2, 3):
+        raise ValueError("must be x,y or x,y,z in metres")
+    return values
 
 
 def parse_hex_colour(text: str) -> tuple[float, float, float]:
