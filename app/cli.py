@@ -312,7 +312,7 @@ def _names(text: str, option: str) -> list[str]:
 def _warm_slice(jobs, done) -> None:
     """Render what is missing of `jobs` into the configured cache; done(hit) after each view.
     The cache's single flight (and Redis lock) keeps a view from being rendered twice at once."""
-    from app.main import build_store
+    from app.service import build_store
     from app.params import view_params
     from engine.render import render_view
     store = build_store(_env_settings())

@@ -1,11 +1,29 @@
-"""One table from engine exceptions to HTTP status codes and SOAP fault codes; one error body.
+"""One table from engine exceptions to HTTP status codes and SOAP fault codes; one error body;
+the app's exception handlers, which answer with them (add_handlers).
 
 Every 4xx body names the field and the rule: {"error": ..., "message": ..., "problems":
 [{"field": ..., "rule": ...}]}. Nothing a client sends can produce a 500.
 """
 from __future__ import annotations
 
-from engine.errors import Busy, EngineError, GridError, InputError, NotFoundError, RenderUnavailable, SpecError
+import logging
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException
+
+from engine.errors import (
+    Busy,
+    EngineError,
+    GridError,
+    InputError,
+    NotFoundError,
+    RenderUnavailable,
+    SpecError,
+)
+
+log = logging.getLogger("siat")
 
 STATUS: tuple[tuple[type[EngineError], int], ...] = (
     (SpecError, 422),
@@ -52,3 +70,44 @@ def validation_problems(errors: list[dict]) -> list[tuple[str, str]]:
             rule = f"{rule}: {detail}"
         out.append((".".join(loc) or "request", rule))
     return out
+
+
+# --- the app's exception handlers -----------------------------------------------------------
+
+def add_handlers(app: FastAPI) -> None:
+    """Engine errors by the table above, FastAPI's request and HTTP errors in the same body,
+    anything else a logged 500 that says no more than "internal error"."""
+    app.add_exception_handler(EngineError, engine_error)
+    app.add_exception_handler(RequestValidationError, validation_error)
+    app.add_exception_handler(HTTPException, http_error)
+    app.add_exception_handler(Exception, unexpected)
+
+
+async def engine_error(request: Request, exc: EngineError) -> JSONResponse:
+    status = status_for(exc)
+    if isinstance(exc, Busy):
+        log.warning("busy: %s", exc)
+    elif status >= 500:
+        log.error("engine error", exc_info=exc)
+    return JSONResponse(body(exc, status), status_code=status, headers=headers_for(exc))
+
+
+async def validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
+    problem = InputError(validation_problems(exc.errors()))
+    return JSONResponse(body(problem, 422), status_code=422)
+
+
+async def http_error(request: Request, exc: HTTPException) -> JSONResponse:
+    message = str(exc.detail)
+    problems = []
+    if exc.status_code == 400 and "body" in message:  # FastAPI: nested too deeply, bad charset...
+        message = "request body: could not be parsed (not JSON in the declared charset, or nested too deeply)"
+        problems = [{"field": "body", "rule": message}]
+    return JSONResponse({"error": "HTTPException", "status": exc.status_code, "message": message,
+                         "problems": problems}, status_code=exc.status_code, headers=exc.headers)
+
+
+async def unexpected(request: Request | None, exc: Exception) -> JSONResponse:
+    log.error("unexpected error", exc_info=exc)
+    return JSONResponse({"error": "InternalError", "status": 500, "message": "internal error",
+                         "problems": []}, status_code=500)

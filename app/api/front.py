@@ -19,8 +19,10 @@ VIEW_PATH = re.compile(r"^/api/v1/landscapes/([^/]+)/views/([^/]+)$")
 
 
 class CacheFront:
-    def __init__(self, app, fastapi_app):
-        self.app, self.fastapi_app = app, fastapi_app
+    """ASGI middleware; ``state``: the app's (its store and settings)."""
+
+    def __init__(self, app, state):
+        self.app, self.state = app, state
 
     async def __call__(self, scope, receive, send):
         if scope["type"] == "http" and scope["method"] == "GET":
@@ -30,12 +32,12 @@ class CacheFront:
         await self.app(scope, receive, send)
 
     async def _answer(self, scope, send, ident: str, name: str) -> bool:
-        store = getattr(self.fastapi_app.state, "store", None)
+        store = getattr(self.state, "store", None)
         if store is None or not store.is_known(ident):
             return False
         try:
             query = dict(parse_qsl(scope["query_string"].decode("latin-1"), keep_blank_values=True))
-            scenario, params = view_request(name, query, self.fastapi_app.state.settings.max_size)
+            scenario, params = view_request(name, query, self.state.settings.max_size)
             key = store.view_key(ident, scenario, params)
         except EngineError:
             return False  # the route explains it
