@@ -26,8 +26,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from engine.landscape import generate  # noqa: E402
 from engine.render import ViewParams, camera_for, context, render_view  # noqa: E402
-from engine.render.draw import Stage, StagedScene  # noqa: E402
-from engine.render.scene import BROADLEAF, BUSH, CONIFER, ORCHARD, build_scene  # noqa: E402
+from engine.render.gpu import Stage, StagedScene  # noqa: E402
+from engine.render.instances import BROADLEAF, BUSH, CONIFER, ORCHARD  # noqa: E402
+from engine.render.scene import Scene, build_scene  # noqa: E402
 from engine.spec import preset_spec  # noqa: E402
 
 
@@ -53,7 +54,7 @@ def scene_build(landscape, scenario: str, runs: int) -> None:
         times, count = [], 0
         for _ in range(runs + 1):
             t = time.perf_counter()
-            staged = StagedScene(stage, build_scene(landscape, scenario))
+            staged = StagedScene(stage, Scene((landscape.key, scenario), build_scene(landscape, scenario)))
             ctx.finish()
             times.append((time.perf_counter() - t) * 1000)
             count = len(staged.data.instances)

@@ -133,8 +133,8 @@ class ViewParams(BaseModel):
 
 
 def _input_error(e: ValidationError) -> InputError:
-    return InputError([(".".join(str(p) for p in err["loc"]) or "params", err["msg"].removeprefix("Value error, "))
-                       for err in e.errors()])
+    return InputError([(".".join(str(p) for p in err["loc"]) or "params",
+                        err["msg"].removeprefix("Value error, ")) for err in e.errors()])
 
 
 def poi_values(v: str | list | tuple) -> list[float]:

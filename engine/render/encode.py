@@ -47,8 +47,10 @@ def draw_legend(img: Image.Image, entries: list[LegendEntry]) -> None:
     draw.rectangle([x0, y0, x0 + box_w, y0 + box_h], fill=(255, 255, 255, 210), outline=(60, 60, 60, 255))
     for i, e in enumerate(entries):
         y = y0 + pad + i * (swatch + gap)
-        draw.rectangle([x0 + pad, y, x0 + pad + swatch, y + swatch], fill=e.rgb + (255,), outline=(40, 40, 40, 255))
-        draw.text((x0 + 2 * pad + swatch, y + swatch / 2), e.label, fill=(20, 20, 20, 255), font=font, anchor="lm")
+        draw.rectangle([x0 + pad, y, x0 + pad + swatch, y + swatch], fill=e.rgb + (255,),
+                       outline=(40, 40, 40, 255))
+        draw.text((x0 + 2 * pad + swatch, y + swatch / 2), e.label, fill=(20, 20, 20, 255), font=font,
+                  anchor="lm")
 
 
 def _image(pixels: np.ndarray) -> Image.Image:

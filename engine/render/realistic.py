@@ -11,8 +11,10 @@ import moderngl
 import numpy as np
 
 from .camera import Camera
-from .draw import (Lighting, Stage, StagedScene, draw_objects, plan_view, read_rgba, variant_defines,
-                   view_block)
+from .draw import draw_objects, read_rgba, variant_defines
+from .gpu import Stage, StagedScene
+from .lighting import Lighting, view_block
+from .plan import plan_view
 
 #: Sprites smaller than this (px) are thinned (fewer, larger): same cover, fewer points.
 THIN_PX = 10.0
@@ -36,7 +38,8 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     frame = stage.frame(("realistic", cam.width, cam.height), _frame(cam.width, cam.height))
     stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background))
     stage.ubo.bind_to_uniform_block(0)
-    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, staged.chunk_variants, cam, THIN_PX, DENSITY)
+    scene = staged.scene
+    plan = plan_view(scene.data, scene.mesh, scene.chunk_boxes, scene.chunk_variants, cam, THIN_PX, DENSITY)
 
     fbo = frame["fbo"]
     fbo.use()
@@ -44,8 +47,8 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     fbo.clear(depth=1.0)
     ctx.enable_only(moderngl.DEPTH_TEST | moderngl.PROGRAM_POINT_SIZE)
     ctx.depth_func = "<="
-    staged.gpu.heights.use(0)
-    staged.gpu.cells.use(1)
+    staged.heights.use(0)
+    staged.cells.use(1)
     staged.surface_texture(light.sun).use(2)
 
     draw_objects(stage, staged, plan, "realistic", THIN_PX, DENSITY)

@@ -14,7 +14,10 @@ import moderngl
 import numpy as np
 
 from .camera import Camera
-from .draw import MESH_BUDGET, Lighting, Stage, StagedScene, draw_objects, plan_view, read_rgba, view_block
+from .draw import draw_objects, read_rgba
+from .gpu import Stage, StagedScene
+from .lighting import Lighting, view_block
+from .plan import MESH_BUDGET, plan_view
 
 #: Fewer, larger symbols than the realistic style: an illustration does not count trees.
 THIN_PX = 11.0
@@ -57,7 +60,8 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background,
                                visibility=20000.0))
     stage.ubo.bind_to_uniform_block(0)
-    plan = plan_view(staged.data, staged.mesh, staged.chunk_boxes, staged.chunk_variants, cam, THIN_PX, DENSITY,
+    scene = staged.scene
+    plan = plan_view(scene.data, scene.mesh, scene.chunk_boxes, scene.chunk_variants, cam, THIN_PX, DENSITY,
                      SCHEMATIC_MESH_BUDGET)
 
     frame["paper"].clear(*(background or PAPER), 1.0)
@@ -68,11 +72,11 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
     ctx.viewport = (0, 0, cam.width, cam.height)
     ctx.enable_only(moderngl.DEPTH_TEST | moderngl.PROGRAM_POINT_SIZE)
     ctx.depth_func = "<="
-    staged.gpu.cells.use(1)
+    staged.cells.use(1)
     staged.surface_texture(light.sun).use(2)
 
     draw_objects(stage, staged, plan, "schematic", THIN_PX, DENSITY)
-    staged.gpu.heights.use(0)
+    staged.heights.use(0)
     terrain = np.concatenate(list(plan.terrain.values())) if plan.terrain else np.zeros((0, 5), np.uint32)
     if len(terrain):
         prog = stage.program("terrain.vert.glsl", "schematic_terrain.frag.glsl")

@@ -21,7 +21,8 @@ from engine.errors import InputError, NotFoundError
 from engine.landuse import CHANGED_RGB, CODES
 from engine.render import RENDERER_VERSION, ViewParams, camera_for, render_pixels, render_view
 from engine.render.camera import sun_position, sun_vector
-from engine.render.scene import build_scene, sun_shadows
+from engine.render.scene import build_scene
+from engine.render.surface import sun_shadows
 from engine.render.schematic import LEGEND_RGB
 
 from render_landscapes import BLOCKS, N, POLICY_CHANGES
