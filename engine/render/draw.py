@@ -18,8 +18,7 @@ SPRITE_SHAPE = {"conifer": "SHAPE_CONE", "broadleaf": "SHAPE_BALL", "house": "SH
                 "block": "SHAPE_BUILDING"}
 
 
-def draw_objects(stage: Stage, staged: StagedScene, plan: DrawPlan, style: str, thin_px: float,
-                 density: float) -> None:
+def draw_objects(stage: Stage, staged: StagedScene, plan: DrawPlan, style: str) -> None:
     """Trees and buildings of a view: near ones as instanced meshes, far ones as sprites, with
     ``style``'s fragment shaders (``<style>_instance.frag.glsl``, ``<style>_sprite.frag.glsl``)."""
     mesh_prog = stage.program("instance.vert.glsl", f"{style}_instance.frag.glsl")
@@ -33,8 +32,8 @@ def draw_objects(stage: Stage, staged: StagedScene, plan: DrawPlan, style: str, 
         if len(cmds):
             prog = stage.program("sprite.vert.glsl", f"{style}_sprite.frag.glsl", SPRITE_SHAPE[name],
                                  style.upper())
-            prog["u_thin"].value = thin_px
-            prog["u_density"].value = density
+            prog["u_thin"].value = plan.thin_px
+            prog["u_density"].value = plan.density
             staged.sprite_vao(prog).render_indirect(
                 stage.command_buffer(f"sprites-{name}", cmds), moderngl.POINTS, count=len(cmds))
 

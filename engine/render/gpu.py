@@ -13,10 +13,9 @@ import numpy as np
 from .instances import INSTANCE_FLOATS
 from .lighting import VIEW_BLOCK_BYTES
 from .meshes import TerrainMesh, unit_meshes
-from .scene import SHADOW_CACHE, Scene
+from .scene import SCENE_CACHE, SHADOW_CACHE, Scene
 from .shaders import program
 
-SCENE_CACHE = 4      # scenes (landscape, scenario) kept on the GPU
 FRAME_CACHE = 4      # framebuffer sets (style, width, height) kept
 
 
@@ -42,12 +41,13 @@ class Stage:
             self.programs[key] = program(self.ctx, vertex, fragment, defines)
         return self.programs[key]
 
-    def scene(self, key: tuple, prepare) -> StagedScene:
-        """The scene of key on the GPU, else ``prepare()`` (a Scene) uploaded; LRU-bounded."""
+    def scene(self, scene: Scene) -> StagedScene:
+        """The scene on the GPU, uploaded unless it is there already; LRU-bounded."""
+        key = scene.key
         if key in self.scenes:
             self.scenes.move_to_end(key)
             return self.scenes[key]
-        staged = StagedScene(self, prepare())
+        staged = StagedScene(self, scene)
         self.scenes[key] = staged
         while len(self.scenes) > SCENE_CACHE:
             self.scenes.popitem(last=False)[1].release()
@@ -104,7 +104,7 @@ class StagedScene:
 
     def __init__(self, stage: Stage, scene: Scene):
         ctx, data = stage.ctx, scene.data
-        self.stage, self.scene, self.data = stage, scene, data
+        self.stage, self.size, self.normals = stage, (data.cols, data.rows), data.normals
         # arrays go to GL through the buffer protocol: no copies into bytes first
         self.heights = ctx.texture((data.cols, data.rows), 1, np.ascontiguousarray(data.heights), dtype="f4")
         self.heights.filter = (moderngl.LINEAR, moderngl.LINEAR)
@@ -120,15 +120,17 @@ class StagedScene:
         self.vaos: dict[tuple, object] = {}
         self.surfaces: OrderedDict[tuple, object] = OrderedDict()
 
-    def surface_texture(self, sun: np.ndarray):
-        """The scene's surface texture for this sun (Scene.surface), uploaded once per sun
-        direction, a few kept."""
-        key = tuple(np.round(sun, 3))
+    def surface_texture(self, surface: tuple[tuple, np.ndarray]):
+        """The scene's surface texture for a sun, (key, shadows) of Scene.surface: normal x, y
+        and the shadow map, which every shader gets with one filtered fetch (common.glsl
+        surface_at()). Uploaded once per sun direction, a few kept."""
+        key, shadows = surface
         if key in self.surfaces:
             self.surfaces.move_to_end(key)
             return self.surfaces[key]
-        _, texels = self.scene.surface(sun)
-        tex = self.stage.ctx.texture((self.data.cols, self.data.rows), 4, texels)
+        texels = self.normals.copy()
+        texels[..., 2] = shadows
+        tex = self.stage.ctx.texture(self.size, 4, texels)
         tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
         tex.repeat_x = tex.repeat_y = False
         self.surfaces[key] = tex

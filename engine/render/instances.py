@@ -34,7 +34,7 @@ FULL_DENSITY_CELLS = 513 * 513
 FLAT_ROOFS_SOUTH_OF = 42.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _slot_kernel(mask, occupancy, n, start, salt, jitter, cellsize):
     """The kept slots of the masked cells: cell, position and the slot's hash (for its draws).
 
@@ -104,7 +104,7 @@ def _slot_kernel(mask, occupancy, n, start, salt, jitter, cellsize):
     return rr[:kept], cc[:kept], xs[:kept], ys[:kept], hs[:kept]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _slot_draw(hs, d):
     """Each slot's uniform number d (0, 1, ...) in [0, 1), as float32 (exact: 24 bits)."""
     out = np.empty(len(hs), np.float32)
@@ -244,7 +244,7 @@ def buildings(out: Instances, landuse, seed, flat_roofs: bool, slots):
 RANK_BUCKETS = 64
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _count_buckets(r, c, kind, rank, group_of_kind, tile_cols, n_tiles, bucket, sizes):
     """Each instance's sort bucket (key = group * tiles + tile, then 64 rank steps) into
     ``bucket``; the bucket sizes added to ``sizes[bucket + 1]``."""
@@ -256,7 +256,7 @@ def _count_buckets(r, c, kind, rank, group_of_kind, tile_cols, n_tiles, bucket, 
         sizes[b + 1] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _scatter(r, c, x, y, height, radius, half_length, yaw, kind, tint, rank, bucket, next_row,
              out, counts, tallest, heights, changed, cellsize):
     """Instances into their rows of the sorted table (``next_row``: the next free row of each

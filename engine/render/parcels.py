@@ -19,7 +19,7 @@ GENERIC_CROPS = np.array([1, 4, 6, 9, 15, 28])
 W_EDGE, E_EDGE, S_EDGE, N_EDGE, ROWS_ALONG_Y = 1, 2, 4, 8, 16
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _parcel_kernel(landuse, sub_index, start, wmin, wspan, lmin, lspan, is_parcel, arable, generic_crops):
     rows, cols = landuse.shape
     B = PARCEL_BLOCK

@@ -1,9 +1,10 @@
 """The path of one view: ``render_view(landscape, scenario, params) -> bytes``.
 
-The observer is resolved against the landscape (camera_for), the scene of the scenario built
-(engine.render.scene) and drawn in one job on the render thread (engine.render.context) by the
-style's passes (engine.render.realistic, .schematic), the pixels read back, then encoded
-(engine.render.encode) on the caller's thread.
+On the caller's thread: the observer resolved against the landscape (camera_for), the
+scenario's scene (engine.render.scene, built once and kept), the view's plan (.plan), light and
+uniform block (.lighting) and legend. Then one job on the render thread (.context): the style's
+passes (.realistic, .schematic) upload what the GPU lacks, draw and read the pixels back. Then,
+on the caller's thread again, the encoding (.encode).
 """
 from __future__ import annotations
 
@@ -16,13 +17,18 @@ from ..landuse import BY_CODE, CHANGED_RGB
 from . import context
 from .camera import Camera, ViewParams, make_camera, parse_hex_colour
 from .encode import LegendEntry, encode
-from .lighting import lighting
+from .lighting import lighting, view_block
 from .meshes import APRON_LEVELLING_M
-from .scene import Scene, build_scene
+from .plan import View, plan_view
+from .scene import SceneCache
+from .styles import STYLES
 from .surface import bilinear
 
 #: Land uses covering less than this share of the cells in view stay out of the legend.
 LEGEND_MIN_SHARE = 0.005
+
+#: The prepared scenes of this process, shared by every thread that renders.
+SCENES = SceneCache()
 
 
 def _poi(landscape, params: ViewParams) -> np.ndarray:
@@ -36,9 +42,11 @@ def _poi(landscape, params: ViewParams) -> np.ndarray:
         x, y, z = params.poi.x, params.poi.y, params.poi.z
         problems = []
         if not 0 <= x <= width:
-            problems.append(("poi.x", f"must be within 0..{width:g} m (landscape-local, from the western edge)"))
+            problems.append(("poi.x", f"must be within 0..{width:g} m "
+                                      "(landscape-local, from the western edge)"))
         if not 0 <= y <= height:
-            problems.append(("poi.y", f"must be within 0..{height:g} m (landscape-local, from the southern edge)"))
+            problems.append(("poi.y", f"must be within 0..{height:g} m "
+                                      "(landscape-local, from the southern edge)"))
         if problems:
             raise InputError(problems)
     if z is None:
@@ -86,48 +94,62 @@ def _legend(data, cam: Camera, highlight: bool, palette: dict[int, tuple]) -> li
         return []
     codes = data.landuse[r, c].ravel()[inside]
     counts = np.bincount(codes, minlength=256)
-    order = [int(k) for k in np.argsort(-counts, kind="stable") if counts[k] >= LEGEND_MIN_SHARE * inside.sum()]
+    least = LEGEND_MIN_SHARE * inside.sum()
+    order = [int(k) for k in np.argsort(-counts, kind="stable") if counts[k] >= least]
     entries = [LegendEntry(BY_CODE[k].label, palette[k]) for k in order if k in BY_CODE]
     if highlight and data.changed[r, c].ravel()[inside].any():
         entries.append(LegendEntry("Changed from baseline", CHANGED_RGB))
     return entries
 
 
-def render_pixels(landscape, scenario: str, params: ViewParams | dict) -> tuple[np.ndarray, list[LegendEntry]]:
+def render_pixels(landscape, scenario: str,
+                  params: ViewParams | dict) -> tuple[np.ndarray, list[LegendEntry]]:
     """The view as (height, width, 3) uint8 pixels, top row first, and its legend entries."""
     rgba, legend = _render_rgba(landscape, scenario, params)
     return rgba[..., :3], legend
 
 
-def _render_rgba(landscape, scenario: str, params: ViewParams | dict) -> tuple[np.ndarray, list[LegendEntry]]:
-    """The view as read back: (height, width, 4) uint8, top row first, alpha unused."""
-    from . import realistic, schematic
-    from .gpu import Stage
+def _render_rgba(landscape, scenario: str,
+                 params: ViewParams | dict) -> tuple[np.ndarray, list[LegendEntry]]:
+    """The view as read back: (height, width, 4) uint8, top row first, alpha unused.
 
+    Everything up to the draw runs here, on the caller's thread (the store's render workers),
+    beside the render thread: the observer, the scene (built once, numba without the GIL),
+    the plan, the light and the legend. The render thread only uploads and draws."""
     params = ViewParams.parse(params)
     if scenario not in landscape.scenarios:
         raise NotFoundError(f"scenario {scenario!r} not found; this landscape has "
                             f"{', '.join(landscape.scenarios)}", "scenario")
     cam = camera_for(landscape, params)
+    style = STYLES[params.style]
+    scene = SCENES.get(landscape, scenario)
+    light = lighting(params.datetime, landscape.lat, landscape.lon)
     background = parse_hex_colour(params.background) if params.background else None
-    style = realistic if params.style == "realistic" else schematic
+    block = view_block(cam, light, scene.data, highlight=params.highlight, background=background,
+                       visibility=style.visibility)
+    view = View(scene=scene, plan=plan_view(scene, cam, style), block=block,
+                surface=scene.surface(light.sun), width=cam.width, height=cam.height, background=background)
+    legend = _legend(scene.data, cam, params.highlight, style.legend_rgb) if params.legend else []
+    draw = passes(params.style)
 
     def job(ctx, state):
         stage = state.get("stage")
         if stage is None:
+            from .gpu import Stage
             stage = state["stage"] = Stage(ctx)
-        key = (landscape.key, scenario)
-        staged = stage.scene(key, lambda: Scene(key, build_scene(landscape, scenario)))
-        data = staged.data
-        light = lighting(params.datetime, landscape.lat, landscape.lon)
-        pixels = style.render(stage, staged, cam, light, highlight=params.highlight, background=background)
-        legend = _legend(data, cam, params.highlight, style.LEGEND_RGB) if params.legend else []
-        return pixels, legend
+        return draw(stage, view)
 
-    pixels, legend = context.run(job)
+    pixels = context.run(job)
     if not pixels[::7, ::7, :3].any():
         raise RenderUnavailable("OpenGL drew nothing (an all-black image); " + context.PACKAGES_HINT)
     return pixels, legend
+
+
+def passes(style: str):
+    """The style's ``render(stage, view)`` (GL thread), imported on first use: nothing before
+    the first draw needs moderngl."""
+    from . import realistic, schematic
+    return realistic.render if style == "realistic" else schematic.render
 
 
 def render_view(landscape, scenario: str, params: ViewParams | dict) -> bytes:

@@ -1,5 +1,6 @@
 """View planning, on the caller's thread: which terrain chunks and instance tiles a view draws,
-at which detail, as indirect draw commands (a DrawPlan for the GL thread).
+at which detail, as indirect draw commands (a DrawPlan); with the view's uniform block and its
+sun's shadows, a View, all that the GL thread gets of it.
 
 llvmpipe (the CPU rasteriser) is bound by triangles, not pixels, so the plan keeps them few:
 terrain chunks out of view are skipped and far ones drawn at a coarser vertex stride (the
@@ -14,13 +15,12 @@ import numpy as np
 
 from .camera import Camera
 from .instances import GROUPS
-from .meshes import LODS, TerrainMesh, unit_meshes
-from .scene import SceneData
+from .meshes import LODS, unit_meshes
+from .scene import Scene
+from .styles import Style
 
 #: Projected size (px) from which an instance tile is drawn as meshes rather than sprites.
 MESH_FROM_PX = {"conifer": 26.0, "broadleaf": 26.0, "house": 9.0, "block": 9.0}
-#: At most this many instances of each group are meshes in one view (triangle budget).
-MESH_BUDGET = {"conifer": 4000, "broadleaf": 3000, "house": 3000, "block": 1500}
 #: The least share of a far tile's sprites drawn (the same floor as in sprite.vert.glsl).
 THIN_FLOOR = 0.1
 #: Smallest on-screen terrain triangle edge (px) the vertex stride aims for: llvmpipe shades
@@ -60,6 +60,21 @@ class DrawPlan:
     sprite_instances: int
     bounds: tuple[int, int, int, int]   # x0, y0, x1, y1 (pixels, GL: y up, end exclusive):
                                         # a rectangle holding every pixel the plan can draw
+    thin_px: float                      # the style's sprite thinning (sprite.vert.glsl's u_thin)
+    density: float                      # and the cover thinned sprites keep (u_density)
+
+
+@dataclass(frozen=True)
+class View:
+    """One view, prepared on the caller's thread: the GL thread only uploads what the GPU
+    lacks of it (the scene, the sun's surface texture) and draws."""
+    scene: Scene
+    plan: DrawPlan
+    block: bytes                          # the View uniform block (lighting.view_block)
+    surface: tuple[tuple, np.ndarray]     # (sun key, shadows) of this view's sun (Scene.surface)
+    width: int
+    height: int
+    background: tuple | None              # linear RGB replacing the sky, or the style's own
 
 
 #: Pixels the drawn geometry may reach beyond its boxes' projection: thinned sprites are drawn
@@ -88,14 +103,15 @@ def screen_bounds(boxes: np.ndarray, cam: Camera, pad_px: float) -> tuple[int, i
     return (x0, y0, x1, y1) if x0 < x1 and y0 < y1 else (0, 0, 0, 0)
 
 
-def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, chunk_variants: np.ndarray,
-              cam: Camera, thin_px: float, density: float, mesh_budget: dict[str, int] = MESH_BUDGET) -> DrawPlan:
+def plan_view(scene: Scene, cam: Camera, style: Style) -> DrawPlan:
     """Cull and choose detail for one view; commands sorted near to far (early depth test).
 
     Far tiles draw only the share of their sprites that the sprite shader would keep at the
-    tile's largest projected size (``thin_px``, ``density``: see sprite.vert.glsl): instances
-    are sorted by rank within a tile, so that share is the tile's leading range.
+    tile's largest projected size (the style's ``thin_px``, ``density``: see sprite.vert.glsl):
+    instances are sorted by rank within a tile, so that share is the tile's leading range.
     """
+    data, mesh, chunk_boxes = scene.data, scene.mesh, scene.chunk_boxes
+    thin_px, density, mesh_budget = style.thin_px, style.density, style.mesh_budget
     planes = _planes(cam.view_projection)
     focal = cam.focal_px
 
@@ -113,7 +129,7 @@ def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, chunk
     first, count = mesh.commands[idx[order], lod[order], 0], mesh.commands[idx[order], lod[order], 1]
     z = np.zeros_like(first)
     commands = np.stack([count, z + 1, first, z, z], -1).astype(np.uint32)
-    variant = chunk_variants[idx[order]]
+    variant = scene.chunk_variants[idx[order]]
     terrain = {int(v): commands[variant == v] for v in np.unique(variant)}
 
     tvis = _visible(data.tile_boxes, planes)
@@ -140,7 +156,8 @@ def plan_view(data: SceneData, mesh: TerrainMesh, chunk_boxes: np.ndarray, chunk
         sprites[name] = np.stack([share, zf + 1, start[far], zf, zf], -1).astype(np.uint32)
         n_mesh += int(c.sum())
         n_sprite += int(share.sum())
-    drawn = np.concatenate([chunk_boxes[idx], data.tile_boxes[torder[data.ranges[:, torder, 1].sum(axis=0) > 0]]])
+    occupied = torder[data.ranges[:, torder, 1].sum(axis=0) > 0]
+    drawn = np.concatenate([chunk_boxes[idx], data.tile_boxes[occupied]])
     bounds = screen_bounds(drawn, cam, thin_px + BOUNDS_PAD_PX)
-    return DrawPlan(terrain=terrain, meshes=meshes, sprites=sprites,
-                    mesh_instances=n_mesh, sprite_instances=n_sprite, bounds=bounds)
+    return DrawPlan(terrain=terrain, meshes=meshes, sprites=sprites, mesh_instances=n_mesh,
+                    sprite_instances=n_sprite, bounds=bounds, thin_px=thin_px, density=density)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..flight import SingleFlight
 from ..landuse import CODES
 from .instances import FLAT_ROOFS_SOUTH_OF, TILE, place_instances
 from .meshes import TerrainMesh, apron_mesh, terrain_mesh
@@ -27,8 +28,10 @@ from .surface import edge_distance, level_water, normal_map, sun_shadows
 
 #: Terrain chunk variants (bits): a chunk with water, one reaching the tree line.
 TERRAIN_WATER, TERRAIN_ALPINE = 1, 2
-#: Surface textures (normals and the shadow map of one sun direction) kept per scene.
+#: Shadow maps (one per sun direction) kept per scene, on the CPU and on the GPU.
 SHADOW_CACHE = 4
+#: Scenes (landscape, scenario) kept prepared, on the CPU and on the GPU.
+SCENE_CACHE = 4
 
 
 @dataclass
@@ -108,29 +111,60 @@ def chunk_boxes(data: SceneData, mesh: TerrainMesh) -> tuple[np.ndarray, np.ndar
 
 class Scene:
     """A scenario's scene prepared for every view of it: its SceneData, the terrain mesh and
-    its chunks' boxes and variants, the apron, and the surface texels of each sun direction
-    (a few kept). Numpy only: made and used on any thread."""
+    its chunks' boxes and variants, the apron, and the shadows of each sun direction (a few
+    kept). Numpy only: made and used on any thread."""
 
     def __init__(self, key: tuple, data: SceneData):
         self.key, self.data = key, data
         self.mesh: TerrainMesh = terrain_mesh(data.rows, data.cols, data.cellsize)
         self.chunk_boxes, self.chunk_variants = chunk_boxes(data, self.mesh)
         self.apron_vertices, self.apron_indices = apron_mesh(data.heights, data.cellsize)
-        self._surfaces: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self._shadows: OrderedDict[tuple, np.ndarray] = OrderedDict()
         self._lock = threading.Lock()
 
     def surface(self, sun: np.ndarray) -> tuple[tuple, np.ndarray]:
-        """(key, texels) of the surface texture for this sun (common.glsl surface_at(): normal
-        x, y and the shadow map, which every shader then gets with one filtered fetch)."""
+        """(key, shadows) of this sun direction: with the normals, the scene's surface texture
+        for it (gpu.StagedScene.surface_texture)."""
         key = tuple(np.round(sun, 3))
         with self._lock:
-            if key in self._surfaces:
-                self._surfaces.move_to_end(key)
-                return key, self._surfaces[key]
-        texels = self.data.normals.copy()
-        texels[..., 2] = sun_shadows(self.data, sun)
+            if key in self._shadows:
+                self._shadows.move_to_end(key)
+                return key, self._shadows[key]
+        shadows = sun_shadows(self.data, sun)
         with self._lock:
-            self._surfaces[key] = texels
-            while len(self._surfaces) > SHADOW_CACHE:
-                self._surfaces.popitem(last=False)
-        return key, texels
+            self._shadows[key] = shadows
+            while len(self._shadows) > SHADOW_CACHE:
+                self._shadows.popitem(last=False)
+        return key, shadows
+
+
+class SceneCache:
+    """The prepared scenes of the last few (landscape, scenario)s; a scene is built once
+    however many views of it ask at a time (the others wait for it), and beside other
+    threads' work: its numba kernels release the GIL."""
+
+    def __init__(self, size: int = SCENE_CACHE):
+        self.size = size
+        self._scenes: OrderedDict[tuple, Scene] = OrderedDict()
+        self._lock = threading.Lock()
+        self._building = SingleFlight()
+
+    def get(self, landscape, scenario: str) -> Scene:
+        key = (landscape.key, scenario)
+        with self._lock:
+            if key in self._scenes:
+                self._scenes.move_to_end(key)
+                return self._scenes[key]
+        return self._building.run(key, lambda: self._build(key, landscape, scenario))[0]
+
+    def _build(self, key: tuple, landscape, scenario: str) -> Scene:
+        scene = Scene(key, build_scene(landscape, scenario))
+        with self._lock:
+            self._scenes[key] = scene
+            while len(self._scenes) > self.size:
+                self._scenes.popitem(last=False)
+        return scene
+
+    def clear(self) -> None:
+        with self._lock:
+            self._scenes.clear()

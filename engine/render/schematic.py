@@ -1,5 +1,6 @@
 """The schematic style (the role of Lenné3D): an illustration, so that nobody over-reads detail
-the generator invented.
+the generator invented. Drawn on the GL thread; its plan, haze and swatches:
+engine.render.styles.SCHEMATIC.
 
 Two passes. The first draws flat, banded colours onto bare paper (the sky) in one texture and,
 into a second, per pixel the object id (land use, tree, building part), a coarse normal and the
@@ -13,28 +14,12 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from .camera import Camera
 from .draw import draw_objects, read_rgba
-from .gpu import Stage, StagedScene
-from .lighting import Lighting, view_block
-from .plan import MESH_BUDGET, plan_view
-
-#: Fewer, larger symbols than the realistic style: an illustration does not count trees.
-THIN_PX = 11.0
-#: The cover thinned sprites keep: the ground beneath is painted like a canopy.
-DENSITY = 0.35
-#: A quarter of the realistic style's mesh trees (buildings keep theirs: a house as a sprite
-#: loses its outline): tree symbols need no more, and with the observer among trees the
-#: meshes cost llvmpipe most of the view.
-SCHEMATIC_MESH_BUDGET = {name: n // 4 if name in ("conifer", "broadleaf") else n for name, n in MESH_BUDGET.items()}
+from .gpu import Stage
+from .plan import View
 
 #: The paper of the illustration (schematic_common.glsl): the sky, and what far things fade to.
 PAPER = (0.96, 0.95, 0.91)
-
-#: Legend swatches: the palette of schematic_common.glsl.
-LEGEND_RGB = {1: (204, 133, 122), 2: (245, 232, 158), 3: (232, 179, 107), 4: (204, 224, 122),
-              5: (97, 158, 92), 6: (184, 194, 143), 7: (143, 194, 158), 8: (214, 212, 204),
-              9: (140, 194, 230)}
 
 
 def _frame(width: int, height: int):
@@ -52,30 +37,25 @@ def _frame(width: int, height: int):
     return make
 
 
-def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, highlight: bool,
-           background: tuple | None) -> np.ndarray:
+def render(stage: Stage, view: View) -> np.ndarray:
     """Draw one view; (height, width, 4) uint8 RGBA (alpha unused), top row first."""
-    ctx = stage.ctx
-    frame = stage.frame(("schematic", cam.width, cam.height), _frame(cam.width, cam.height))
-    stage.ubo.write(view_block(cam, light, staged.data, highlight=highlight, background=background,
-                               visibility=20000.0))
+    ctx, plan, staged = stage.ctx, view.plan, stage.scene(view.scene)
+    frame = stage.frame(("schematic", view.width, view.height), _frame(view.width, view.height))
+    stage.ubo.write(view.block)
     stage.ubo.bind_to_uniform_block(0)
-    scene = staged.scene
-    plan = plan_view(scene.data, scene.mesh, scene.chunk_boxes, scene.chunk_variants, cam, THIN_PX, DENSITY,
-                     SCHEMATIC_MESH_BUDGET)
 
-    frame["paper"].clear(*(background or PAPER), 1.0)
+    frame["paper"].clear(*(view.background or PAPER), 1.0)
     frame["far"].clear(0.0, 0.0, 1.0, 1.0)           # id 0, farthest depth
     frame["near"].clear(depth=1.0)
     gbuffer = frame["gbuffer"]
     gbuffer.use()
-    ctx.viewport = (0, 0, cam.width, cam.height)
+    ctx.viewport = (0, 0, view.width, view.height)
     ctx.enable_only(moderngl.DEPTH_TEST | moderngl.PROGRAM_POINT_SIZE)
     ctx.depth_func = "<="
     staged.cells.use(1)
-    staged.surface_texture(light.sun).use(2)
+    staged.surface_texture(view.surface).use(2)
 
-    draw_objects(stage, staged, plan, "schematic", THIN_PX, DENSITY)
+    draw_objects(stage, staged, plan, "schematic")
     staged.heights.use(0)
     terrain = np.concatenate(list(plan.terrain.values())) if plan.terrain else np.zeros((0, 5), np.uint32)
     if len(terrain):
@@ -97,4 +77,4 @@ def render(stage: Stage, staged: StagedScene, cam: Camera, light: Lighting, *, h
         stage.sky_vao(post).render(moderngl.TRIANGLES, vertices=3)
         ctx.scissor = None
         ctx.disable(moderngl.BLEND)
-    return read_rgba(frame["post"], cam.width, cam.height)
+    return read_rgba(frame["post"], view.width, view.height)

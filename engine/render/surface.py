@@ -26,7 +26,7 @@ def bilinear1(grid, x, y, cellsize):
     return top * (1 - tr) + bottom * tr
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _bilinear(grid, x, y, cellsize):
     out = np.empty(len(x), np.float32)
     for i in range(len(x)):
@@ -40,7 +40,7 @@ def bilinear(grid: np.ndarray, x: np.ndarray, y: np.ndarray, cellsize: float) ->
                      np.ascontiguousarray(y, np.float64), float(cellsize))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _lowest(heights, labels, n):
     """The lowest height of each labelled patch (labels 1..n)."""
     low = np.full(n, np.inf, np.float32)
@@ -73,7 +73,7 @@ def level_water(dem: np.ndarray, landuse: np.ndarray, cellsize: float) -> np.nda
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _normal_kernel(heights, cellsize):
     rows, cols = heights.shape
     out = np.zeros((rows, cols, 4), np.uint8)
@@ -128,7 +128,7 @@ CANOPY_M = {CODES["forest"]: 18.0, CODES["semi_natural_vegetation"]: 5.0, CODES[
 SHADOW_REACH_CELLS = 120
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _shadow_kernel(ground, canopy, sx, sy, rise, reach):
     """1 where a cell's top sees the sun, 0 where terrain or a canopy towards the sun hides it;
     (sx, sy) cells east and north per step, ``rise`` metres up per step."""

@@ -22,8 +22,8 @@ from engine.landuse import CHANGED_RGB, CODES
 from engine.render import RENDERER_VERSION, ViewParams, camera_for, render_pixels, render_view
 from engine.render.camera import sun_position, sun_vector
 from engine.render.scene import build_scene
+from engine.render.styles import SCHEMATIC
 from engine.render.surface import sun_shadows
-from engine.render.schematic import LEGEND_RGB
 
 from render_landscapes import BLOCKS, N, POLICY_CHANGES
 
@@ -59,7 +59,7 @@ def classify(img: np.ndarray) -> np.ndarray:
     any of the three bands), trees counted as forest; 0 for ink, paper and sky."""
     refs, codes = [], []
     paper = np.array((245, 242, 232))
-    for code, rgb in LEGEND_RGB.items():
+    for code, rgb in SCHEMATIC.legend_rgb.items():
         for band in (0.74, 0.87, 1.0):
             for fade in (0.0, 0.12):   # distance fades colours towards the paper
                 refs.append(np.array(rgb) * band * (1 - fade) + paper * fade)
