@@ -1,4 +1,6 @@
-"""The `siat` command line: generate landscapes (and, later, render views and serve)."""
+"""The `siat` command line: generate landscapes, render views, serve the web service, warm its cache.
+
+View options map onto engine.render.ViewParams through app.params, as every face's do."""
 from __future__ import annotations
 
 import json
@@ -11,6 +13,8 @@ from typing import Optional
 import typer
 
 from engine.errors import EngineError, InputError, SpecError
+
+PRESETS_HELP = "a preset NUTS x region: RO024, MT00, DE14, SE061"
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="SIAT landscape generator (3DLG), perspective views and web service.")
@@ -61,18 +65,22 @@ def _out_dir(out: Path, option: str = "--out") -> Path:
 def _external(dem: Path | None, landuse: Path | None):
     from engine.grids import read_grid
     from engine.landscape import ExternalGrids
-    return ExternalGrids(dem=read_grid(dem) if dem else None, baseline=read_grid(landuse) if landuse else None)
+    return ExternalGrids(dem=read_grid(dem) if dem else None,
+                         baseline=read_grid(landuse) if landuse else None)
 
 
 @app.command()
 def generate(
-    out: Path = typer.Option(..., "--out", help="directory to write the grids, report.json and preview.png into"),
-    region: Optional[str] = typer.Option(None, "--region", help="a preset NUTS x region: RO024, MT00, DE14, SE061"),
+    out: Path = typer.Option(..., "--out",
+                             help="directory to write the grids, report.json and preview.png into"),
+    region: Optional[str] = typer.Option(None, "--region", help=PRESETS_HELP),
     spec: Optional[Path] = typer.Option(None, "--spec", help="a landscape spec (JSON)"),
     seed: Optional[int] = typer.Option(None, "--seed", help="random seed (overrides the spec's)"),
     n: Optional[int] = typer.Option(None, "--n", help="grid of (2**n+1)^2 cells of 20 m, 5..11"),
-    dem: Optional[Path] = typer.Option(None, "--dem", help="an ESRI ASCII DEM to use instead of the generated one"),
-    landuse: Optional[Path] = typer.Option(None, "--landuse", help="an ESRI ASCII baseline land-use grid (codes 1..9)"),
+    dem: Optional[Path] = typer.Option(None, "--dem",
+                                       help="an ESRI ASCII DEM to use instead of the generated one"),
+    landuse: Optional[Path] = typer.Option(None, "--landuse",
+                                           help="an ESRI ASCII baseline land-use grid (codes 1..9)"),
     all_presets: bool = typer.Option(False, "--all-presets", help="batch: every preset region"),
     seeds: Optional[str] = typer.Option(None, "--seeds", help="batch: comma-separated seeds, e.g. 1,2,3"),
 ):
@@ -109,14 +117,15 @@ def generate(
 @app.command()
 def render(
     out: Path = typer.Option(..., "--out", help="image file to write: .jpg/.jpeg or .png"),
-    region: Optional[str] = typer.Option(None, "--region", help="a preset NUTS x region: RO024, MT00, DE14, SE061"),
+    region: Optional[str] = typer.Option(None, "--region", help=PRESETS_HELP),
     spec: Optional[Path] = typer.Option(None, "--spec", help="a landscape spec (JSON)"),
     scenario: str = typer.Option("baseline", "--scenario", help="baseline or a policy case (CAP209, ...)"),
     style: str = typer.Option("realistic", "--style", help="realistic | schematic"),
     seed: Optional[int] = typer.Option(None, "--seed"),
     n: Optional[int] = typer.Option(None, "--n"),
     yaw: Optional[float] = typer.Option(None, "--yaw", help="view direction, degrees clockwise from north"),
-    pitch: Optional[float] = typer.Option(None, "--pitch", help="degrees; positive: above the POI, looking down"),
+    pitch: Optional[float] = typer.Option(None, "--pitch",
+                                          help="degrees; positive: above the POI, looking down"),
     distance: Optional[float] = typer.Option(None, "--distance", help="m from observer to POI"),
     aov: Optional[float] = typer.Option(None, "--aov", help="full vertical angle of view, degrees"),
     roll: Optional[float] = typer.Option(None, "--roll"),
@@ -156,7 +165,8 @@ def render(
 
 @app.command()
 def serve(
-    host: Optional[str] = typer.Option(None, "--host", help="address to bind (default SIAT_HOST or 127.0.0.1)"),
+    host: Optional[str] = typer.Option(None, "--host",
+                                       help="address to bind (default SIAT_HOST or 127.0.0.1)"),
     port: Optional[int] = typer.Option(None, "--port", help="port (default SIAT_PORT or 8000)"),
     workers: int = typer.Option(1, "--workers", envvar="SIAT_WORKERS", min=1,
                                 help="worker processes (default SIAT_WORKERS or 1)"),

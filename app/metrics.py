@@ -15,7 +15,8 @@ class Metrics:
                                 registry=self.registry)
         self.latency = Histogram("siat_request_seconds", "HTTP request time", ["route"], buckets=BUCKETS,
                                  registry=self.registry)
-        self.render = Histogram("siat_render_seconds", "Time to render a view (cache misses)", buckets=BUCKETS,
+        self.render = Histogram("siat_render_seconds", "Time to render a view (cache misses)",
+                                buckets=BUCKETS,
                                 registry=self.registry)
         self.generate = Histogram("siat_generate_seconds", "Time to generate a landscape", buckets=BUCKETS,
                                   registry=self.registry)
@@ -34,7 +35,8 @@ class Metrics:
         for layer, n in stats["hits"].items():
             hits.add_metric([layer], n)
         yield hits
-        yield CounterMetricFamily("siat_cache_misses", "Cache misses (rendered or made)", value=stats["misses"])
+        yield CounterMetricFamily("siat_cache_misses", "Cache misses (rendered or made)",
+                                  value=stats["misses"])
         yield CounterMetricFamily("siat_cache_coalesced", "Requests that waited for an identical one",
                                   value=stats["coalesced"])
         yield CounterMetricFamily("siat_cache_errors", "Cache store faults", value=stats["errors"])

@@ -159,8 +159,12 @@ class SoapRoute:
         await self.app(scope, receive, send)
 
 
-class _SoapRoute:
-    path = "/soap"
+class Route:
+    """What RequestContext reads of ``scope["route"]`` (the route template of the request line
+    and the metrics), for requests answered before FastAPI's router."""
+
+    def __init__(self, path: str):
+        self.path = path
 
 
-_SOAP_ROUTE = _SoapRoute()
+_SOAP_ROUTE = Route("/soap")

@@ -24,7 +24,8 @@ from xml.sax.saxutils import escape
 
 from lxml import etree
 
-from spyne import Application, Array, Boolean, ByteArray, ComplexModel, Double, Fault, Integer, ServiceBase, Unicode, rpc
+from spyne import (Application, Array, Boolean, ByteArray, ComplexModel, Double, Fault, Integer, ServiceBase,
+                   Unicode, rpc)
 from spyne.interface.wsdl import Wsdl11
 from spyne.protocol.soap import Soap11
 from spyne.server.wsgi import WsgiApplication
@@ -129,18 +130,21 @@ class SoapGuard:
         self._lock = threading.Lock()
 
     def __call__(self, environ, start_response):
-        if environ.get("REQUEST_METHOD") == "GET" and environ.get("QUERY_STRING", "").lower().startswith("wsdl"):
+        method = environ.get("REQUEST_METHOD")
+        if method == "GET" and environ.get("QUERY_STRING", "").lower().startswith("wsdl"):
             body = self.wsdl(self.address(environ))
-            start_response("200 OK", [("Content-Type", "text/xml; charset=utf-8"), ("Content-Length", str(len(body)))])
+            start_response("200 OK", [("Content-Type", "text/xml; charset=utf-8"),
+                                      ("Content-Length", str(len(body)))])
             return [body]
-        if environ.get("REQUEST_METHOD") == "POST":
+        if method == "POST":
             limit = self.settings.soap_max_body_bytes
             try:
                 declared = int(environ.get("CONTENT_LENGTH") or 0)
             except ValueError:
                 declared = 0
             if declared > limit:
-                return self.refuse(start_response, f"request body: {declared} bytes is over the limit of {limit}")
+                return self.refuse(start_response,
+                                   f"request body: {declared} bytes is over the limit of {limit}")
             body = environ["wsgi.input"].read(limit + 1)
             if len(body) > limit:
                 return self.refuse(start_response, f"request body: over the limit of {limit} bytes")
@@ -189,7 +193,10 @@ class SoapGuard:
         return [body]
 
     def address(self, environ) -> str:
-        base = public_base(self.settings.public_url, lambda name: environ.get("HTTP_" + name.upper().replace("-", "_")),
+        def header(name: str) -> str | None:
+            return environ.get("HTTP_" + name.upper().replace("-", "_"))
+
+        base = public_base(self.settings.public_url, header,
                            environ.get("wsgi.url_scheme", "http"), environ.get("HTTP_HOST"))
         return base + (environ.get("SCRIPT_NAME") or "/soap")
 
@@ -220,7 +227,8 @@ def screen(body: bytes) -> tuple[str | None, bytes]:
     if info.doctype or info.internalDTD is not None:
         return _NO_DOCTYPE, body
     if root.tag != f"{{{ENV}}}Envelope":
-        return f"request body: the root element is {_short(str(root.tag))}; a SOAP 1.1 Envelope ({ENV}) is expected", body
+        return (f"request body: the root element is {_short(str(root.tag))}; "
+                f"a SOAP 1.1 Envelope ({ENV}) is expected"), body
     soap_body = root.find(f"{{{ENV}}}Body")
     if soap_body is None:
         return "SOAP Envelope: no Body", body

@@ -92,8 +92,8 @@ def _valid(key: str, header: bytes, data: bytes | memoryview) -> bool:
 # stores
 
 
-class Store(Protocol):
-    """What LayeredCache needs of a layer."""
+class CacheLayer(Protocol):
+    """What LayeredCache needs of a layer (MemoryStore, DiskStore, RedisStore)."""
 
     name: str
 
@@ -446,7 +446,8 @@ class RedisStore:
 
     def put(self, key: str, data: bytes) -> None:
         blob = _header(key, data) + bytes(data)
-        if self._call(self._client.set, self.prefix + key, blob, px=self.ttl_ms) is _DOWN and self._replay_max:
+        written = self._call(self._client.set, self.prefix + key, blob, px=self.ttl_ms)
+        if written is _DOWN and self._replay_max:
             with self._lock:
                 self._replay[self.prefix + key] = blob
                 self._replay.move_to_end(self.prefix + key)
@@ -484,7 +485,7 @@ class LayeredCache:
     and, with a Redis layer, best-effort one across replicas (a lock that expires by itself).
     lock_ttl_s should exceed a render; it is also the longest a replica waits for another's."""
 
-    def __init__(self, layers: Sequence[Store], *, lock_ttl_s: float = 30.0, poll_s: float = 0.02):
+    def __init__(self, layers: Sequence[CacheLayer], *, lock_ttl_s: float = 30.0, poll_s: float = 0.02):
         self.layers = list(layers)
         names = [layer.name for layer in self.layers]
         if len(set(names)) != len(names):
@@ -612,7 +613,7 @@ def build_cache(memory_bytes: int, disk_dir: str | None, disk_bytes: int, redis_
                 redis_replay: int = 0) -> LayeredCache:
     """The cache the settings describe. The embedded default (memory + disk) needs no server;
     a layer with a zero size or no location is left out. redis_replay: see RedisStore."""
-    layers: list[Store] = []
+    layers: list[CacheLayer] = []
     if memory_bytes > 0:
         layers.append(MemoryStore(memory_bytes))
     if disk_dir and disk_bytes > 0:

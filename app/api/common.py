@@ -1,4 +1,5 @@
-"""Responses shared by the routes: cached bytes with ETag, Cache-Control and X-Cache."""
+"""What the faces share: cached bytes with ETag, Cache-Control and X-Cache, the public base URL
+(WSDL address, WPVS capabilities), and the app's store."""
 from __future__ import annotations
 
 import re
@@ -32,7 +33,8 @@ _HOST = re.compile(r"[A-Za-z0-9.\-_]+(:\d{1,5})?|\[[0-9A-Fa-f:.]+\](:\d{1,5})?")
 _PREFIX = re.compile(r"(/[A-Za-z0-9._~\-]+)*/?")
 
 
-def public_base(public_url: str | None, header: Callable[[str], str | None], scheme: str, host: str | None) -> str:
+def public_base(public_url: str | None, header: Callable[[str], str | None], scheme: str,
+                host: str | None) -> str:
     """The base URL clients should use (WSDL address, WPVS capabilities): settings.public_url,
     else what the proxy says (Forwarded, else X-Forwarded-Proto/-Host/-Prefix), else the
     request's own scheme and Host. A header value that is no scheme, host or path is ignored."""
@@ -69,5 +71,6 @@ def cached(data: bytes, key: str, hit: bool, media_type: str, filename: str | No
     return Response(content=data, media_type=media_type, headers=headers)
 
 
-def store(request: Request):
+def store_of(request: Request):
+    """The LandscapeStore of the request's app (built in its lifespan)."""
     return request.app.state.store

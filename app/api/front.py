@@ -12,6 +12,7 @@ from urllib.parse import parse_qsl
 from engine.errors import EngineError
 from engine.store import VIEW_FORMATS
 
+from ..middleware import Route
 from ..params import view_request
 from .common import CACHE_CONTROL, etag_matches, etag_of
 
@@ -60,8 +61,4 @@ class CacheFront:
         return True
 
 
-class _Route:
-    path = "/api/v1/landscapes/{ident}/views/{name}"
-
-
-_VIEW_ROUTE = _Route()
+_VIEW_ROUTE = Route("/api/v1/landscapes/{ident}/views/{name}")

@@ -11,7 +11,7 @@ from engine.landuse import LAND_USES, SUB_LAND_USES
 from engine.store import GRID_FORMATS, VIEW_FORMATS, regions
 
 from ..params import STYLES, split_suffix, view_request
-from .common import cached, not_modified, store
+from .common import cached, not_modified, store_of
 
 router = APIRouter(prefix="/api/v1", tags=["landscapes"])
 
@@ -29,39 +29,43 @@ def list_styles() -> list[dict]:
 
 @router.get("/land-uses", summary="The land-use code table (grids) and the sub-land-uses")
 def land_uses() -> dict:
-    return {"land_uses": [{"key": lu.key, "code": lu.code, "label": lu.label, "clc": lu.clc, "rgb": list(lu.rgb)}
-                          for lu in LAND_USES],
+    return {"land_uses": [{"key": lu.key, "code": lu.code, "label": lu.label, "clc": lu.clc,
+                           "rgb": list(lu.rgb)} for lu in LAND_USES],
             "sub_land_uses": [{"key": s.key, "code": s.code, "parent": s.parent, "label": s.label}
                               for s in SUB_LAND_USES],
             "changes": "0 unchanged, else from_code * 10 + to_code"}
 
 
 @router.post("/landscapes", status_code=201, summary="Register a landscape spec; its id",
-             responses={201: {"content": {"application/json": {"example": {"id": "0123456789abcdef01234567"}}}}})
+             responses={201: {"content": {"application/json": {
+                 "example": {"id": "0123456789abcdef01234567"}}}}})
 async def create_landscape(request: Request, spec: Annotated[dict[str, Any], Body(
         description="a landscape spec, as for `siat generate --spec`")]) -> JSONResponse:
-    ident = await run_in_threadpool(store(request).create, spec)
+    ident = await run_in_threadpool(store_of(request).create, spec)
     return JSONResponse({"id": ident, "href": f"/api/v1/landscapes/{ident}"}, status_code=201,
                         headers={"Location": f"/api/v1/landscapes/{ident}"})
 
 
 @router.get("/landscapes/{ident}", summary="The report of a landscape (generated on first use)")
 def get_landscape(request: Request, ident: str) -> Response:
-    return Response(content=store(request).report(ident), media_type="application/json")
+    return Response(content=store_of(request).report(ident), media_type="application/json")
 
 
-@router.get("/landscapes/{ident}/grids/{name}", summary="A grid layer: .asc (ESRI ASCII), .prj, .tif (GeoTIFF)",
+@router.get("/landscapes/{ident}/grids/{name}",
+            summary="A grid layer: .asc (ESRI ASCII), .prj, .tif (GeoTIFF)",
             response_class=Response)
 async def get_grid(request: Request, ident: str, name: str) -> Response:
     layer, fmt = split_suffix(name, GRID_FORMATS, "grid")
-    return await answer(request, ident, lambda s: s.grid_key(ident, layer, fmt), lambda s: s.grid(ident, layer, fmt),
+    return await answer(request, ident, lambda s: s.grid_key(ident, layer, fmt),
+                        lambda s: s.grid(ident, layer, fmt),
                         GRID_FORMATS[fmt], filename=f"{ident}-{name}")
 
 
-async def answer(request: Request, ident: str, key_of, make, media_type: str, filename: str | None = None) -> Response:
+async def answer(request: Request, ident: str, key_of, make, media_type: str,
+                 filename: str | None = None) -> Response:
     """304, a hit from memory right here on the event loop, or the full path (other layers,
     rendering, generating) on a worker thread. Keys of ids not yet seen need I/O: thread too."""
-    s = store(request)
+    s = store_of(request)
     if s.is_known(ident):
         key = key_of(s)
         early = not_modified(request, key)
@@ -84,7 +88,8 @@ async def answer(request: Request, ident: str, key_of, make, media_type: str, fi
 async def get_view(request: Request, ident: str, name: str,
                    style: Literal["realistic", "schematic"] = "realistic",
                    yaw: float | None = Query(None, description="degrees clockwise from north"),
-                   pitch: float | None = Query(None, description="degrees; positive looks down from above the POI"),
+                   pitch: float | None = Query(None,
+                                               description="degrees; positive looks down from above the POI"),
                    distance: float | None = Query(None, description="m from observer to POI"),
                    aov: float | None = Query(None, description="full vertical angle of view, degrees"),
                    roll: float | None = None,

@@ -18,7 +18,8 @@ def readyz(request: Request) -> JSONResponse:
     state = request.app.state
     checks = {"warm": state.ready.is_set(), "render": _render_ok(), "cache": _cache_ok(state.store.cache)}
     ok = all(checks.values())
-    return JSONResponse({"status": "ready" if ok else "not ready", "checks": checks}, status_code=200 if ok else 503)
+    return JSONResponse({"status": "ready" if ok else "not ready", "checks": checks},
+                        status_code=200 if ok else 503)
 
 
 def _render_ok() -> bool:

@@ -22,7 +22,7 @@ from engine.store import VIEW_FORMATS, regions
 
 from ..errors import headers_for, status_for
 from ..params import IMAGE_SUFFIXES, STYLES, poi_values, view_params
-from .common import cached, not_modified, public_base, store
+from .common import cached, not_modified, public_base, store_of
 
 router = APIRouter(tags=["wpvs"])
 
@@ -30,9 +30,10 @@ OWS = "http://www.opengis.net/ows/1.1"
 WPVS = "http://www.opengis.net/wpvs/1.0.0"
 XLINK = "http://www.w3.org/1999/xlink"
 #: GetView's KVP keys and the ViewParams field (app.params) each one sets.
-VIEW_KVP = {"POI": "poi", "YAW": "yaw", "PITCH": "pitch", "DISTANCE": "distance", "AOV": "aov", "ROLL": "roll",
-            "WIDTH": "width", "HEIGHT": "height", "QUALITY": "quality", "BACKGROUNDCOLOR": "background",
-            "DATETIME": "datetime", "STYLES": "style", "OUTPUTFORMAT": "format"}
+VIEW_KVP = {"POI": "poi", "YAW": "yaw", "PITCH": "pitch", "DISTANCE": "distance", "AOV": "aov",
+            "ROLL": "roll", "WIDTH": "width", "HEIGHT": "height", "QUALITY": "quality",
+            "BACKGROUNDCOLOR": "background", "DATETIME": "datetime", "STYLES": "style",
+            "OUTPUTFORMAT": "format"}
 ET.register_namespace("ows", OWS)
 ET.register_namespace("wpvs", WPVS)
 ET.register_namespace("xlink", XLINK)
@@ -41,7 +42,8 @@ ET.register_namespace("xlink", XLINK)
 class OWSException(Exception):
     def __init__(self, code: str, locator: str, text: str, status: int = 400, headers: dict | None = None):
         super().__init__(text)
-        self.code, self.locator, self.text, self.status, self.headers = code, locator, text, status, headers or {}
+        self.code, self.locator, self.text = code, locator, text
+        self.status, self.headers = status, headers or {}
 
 
 def exception_report(e: OWSException) -> Response:
@@ -63,7 +65,8 @@ def wpvs(request: Request) -> Response:
             raise OWSException("InvalidParameterValue", "SERVICE", f"SERVICE must be WPVS, not {service!r}")
         req = kvp.get("REQUEST")
         if req is None:
-            raise OWSException("MissingParameterValue", "REQUEST", "REQUEST is required: GetCapabilities or GetView")
+            raise OWSException("MissingParameterValue", "REQUEST",
+                               "REQUEST is required: GetCapabilities or GetView")
         if req.lower() == "getcapabilities":
             accepted = [v.strip() for v in kvp.get("ACCEPTVERSIONS", "").split(",") if v.strip()]
             if accepted and "1.0.0" not in accepted:
@@ -72,7 +75,8 @@ def wpvs(request: Request) -> Response:
             return capabilities(request)
         if req.lower() == "getview":
             return get_view(request, kvp)
-        raise OWSException("OperationNotSupported", "REQUEST", f"REQUEST {req!r}: use GetCapabilities or GetView")
+        raise OWSException("OperationNotSupported", "REQUEST",
+                           f"REQUEST {req!r}: use GetCapabilities or GetView")
     except OWSException as e:
         return exception_report(e)
     except EngineError as e:
@@ -94,7 +98,8 @@ def _float(kvp: dict, key: str) -> float | None:
     try:
         return float(kvp[key])
     except ValueError:
-        raise OWSException("InvalidParameterValue", key, f"{key} must be a number, not {kvp[key]!r}") from None
+        raise OWSException("InvalidParameterValue", key,
+                           f"{key} must be a number, not {kvp[key]!r}") from None
 
 
 def _int(kvp: dict, key: str) -> int | None:
@@ -112,13 +117,15 @@ def get_view(request: Request, kvp: dict) -> Response:
         raise OWSException("MissingParameterValue", "DATASETS", "DATASETS is required: a landscape id or "
                            "region code, optionally with :scenario (DE14:CAP209)")
     if len(datasets) > 1:
-        raise OWSException("InvalidParameterValue", "DATASETS", f"DATASETS {','.join(datasets)}: one dataset per "
+        raise OWSException("InvalidParameterValue", "DATASETS",
+                           f"DATASETS {','.join(datasets)}: one dataset per "
                            "view (a landscape, optionally :scenario); this service does not combine them")
     ident, _, scenario = datasets[0].partition(":")
     scenario = scenario or "baseline"
     fmt = kvp.get("OUTPUTFORMAT", "image/jpeg").lower()
     if not (fmt.startswith("image/") and fmt.removeprefix("image/") in IMAGE_SUFFIXES):
-        raise OWSException("InvalidParameterValue", "OUTPUTFORMAT", f"OUTPUTFORMAT {fmt!r}: use image/jpeg or image/png")
+        raise OWSException("InvalidParameterValue", "OUTPUTFORMAT",
+                           f"OUTPUTFORMAT {fmt!r}: use image/jpeg or image/png")
     style = (kvp.get("STYLES") or "realistic").split(",")[0].strip().lower() or "realistic"
     given = {"style": style, "format": IMAGE_SUFFIXES[fmt.removeprefix("image/")]}
     for key in ("YAW", "PITCH", "DISTANCE", "AOV", "ROLL"):
@@ -137,11 +144,11 @@ def get_view(request: Request, kvp: dict) -> Response:
     if kvp.get("POI"):
         given["poi"] = _poi(request, ident, kvp)
     params = view_params(given, request.app.state.settings.max_size)
-    key = store(request).view_key(ident, scenario, params)
+    key = store_of(request).view_key(ident, scenario, params)
     early = not_modified(request, key)
     if early:
         return early
-    data, key, hit = store(request).view(ident, scenario, params)
+    data, key, hit = store_of(request).view(ident, scenario, params)
     return cached(data, key, hit, VIEW_FORMATS[params.format])
 
 
@@ -150,7 +157,8 @@ def _colour(text: str) -> str:
     try:
         parse_hex_colour(text)
     except ValueError:
-        raise OWSException("InvalidParameterValue", "BACKGROUNDCOLOR", f"BACKGROUNDCOLOR {text!r}: use 0xRRGGBB") from None
+        raise OWSException("InvalidParameterValue", "BACKGROUNDCOLOR",
+                           f"BACKGROUNDCOLOR {text!r}: use 0xRRGGBB") from None
     return text
 
 
@@ -158,7 +166,8 @@ def _poi(request: Request, ident: str, kvp: dict) -> dict:
     try:
         xyz = poi_values(kvp["POI"])
     except ValueError:
-        raise OWSException("InvalidParameterValue", "POI", "POI must be x,y,z (for example 2570,2570,420)") from None
+        raise OWSException("InvalidParameterValue", "POI",
+                           "POI must be x,y,z (for example 2570,2570,420)") from None
     crs = kvp.get("CRS", "local").upper()
     if crs in ("EPSG:3035", "URN:OGC:DEF:CRS:EPSG::3035"):
         xll, yll = _origin(request, ident)
@@ -171,7 +180,7 @@ def _poi(request: Request, ident: str, kvp: dict) -> dict:
 
 
 def _origin(request: Request, ident: str) -> tuple[float, float]:
-    spec = store(request).spec(ident)
+    spec = store_of(request).spec(ident)
     loc = (spec.location.lat, spec.location.lon) if spec.location else DEFAULT_LOCATION
     side = 2 ** spec.n + 1
     return lower_left(*loc, (side, side), 20.0)
@@ -198,7 +207,7 @@ def capabilities(request: Request) -> Response:
     for fmt in ("image/jpeg", "image/png"):
         ET.SubElement(contents, f"{{{WPVS}}}OutputFormat").text = fmt
     for region in regions():
-        spec = store(request).spec(region["id"])
+        spec = store_of(request).spec(region["id"])
         xll, yll = _origin(request, region["id"])
         side = (2 ** spec.n + 1) * 20.0
         for scenario in region["scenarios"]:
