@@ -1,4 +1,5 @@
-"""The render and landscape cache: keys, memory / disk / Redis stores, layering and single flight.
+"""The render and landscape cache: keys, memory / disk / Redis layers, and their layering (one
+producer per key at a time: engine.flight; across replicas: a Redis lock).
 
 Values are opaque bytes (JPEG, PNG, grid text, serialised landscapes). Whatever decides the bytes
 goes into the key, so an entry never goes stale and needs no invalidation, only eviction.
