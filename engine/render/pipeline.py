@@ -120,7 +120,8 @@ def _render_rgba(landscape, scenario: str,
     if scenario not in landscape.scenarios:
         raise NotFoundError(f"scenario {scenario!r} not found; this landscape has "
                             f"{', '.join(landscape.scenarios)}", "scenario")
-    cam = camera_for(landscape, params)
+    cam = camera_for(landscape, params)  # bad input is named first, EGL or not
+    context.start()  # no EGL: RenderUnavailable now, before the scene's work (a no-op once it runs)
     style = STYLES[params.style]
     scene = SCENES.get(landscape, scenario)
     light = lighting(params.datetime, landscape.lat, landscape.lon)
