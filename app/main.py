@@ -25,7 +25,7 @@ from engine.errors import Busy, EngineError, InputError
 from engine.store import LandscapeStore
 
 from . import errors
-from .api import landscapes, ops, wpvs
+from .api import landscapes, ops, viewer, wpvs
 from .api.front import CacheFront
 from .logs import configure
 from .metrics import Metrics
@@ -99,6 +99,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(landscapes.router)
     app.include_router(wpvs.router)
     app.include_router(ops.router)
+    app.include_router(viewer.router)  # schemes, classify, legends, indicators, maps, the pages
 
     @app.exception_handler(EngineError)
     async def engine_error(request: Request, exc: EngineError):

@@ -59,7 +59,15 @@ class LandscapeStore:
         Plan(spec)  # shares and the rest must resolve, or it is refused now, not on first use
         key = spec_key(spec)
         self.specs.put(f"spec-{key}", spec.model_dump_json().encode())
+        self._ids.setdefault(key, (spec, key))
         return key
+
+    def known(self) -> list[tuple[str, LandscapeSpec]]:
+        """(id, spec) of the presets and of every landscape this process has been given or asked
+        for, presets first."""
+        out = {code: self.spec(code) for code in presets()}
+        out.update({ident: spec for ident, (spec, _) in list(self._ids.items()) if ident not in out})
+        return list(out.items())
 
     def spec(self, ident: str) -> LandscapeSpec:
         return self._known(ident)[0]
