@@ -10,7 +10,8 @@ extras="${1:-}"
 # EGL and OpenGL (glvnd's libEGL.so.1, libOpenGL.so.0) + Mesa's llvmpipe for headless OpenGL; libgomp1 for numba's threading layer; the tests
 # also start real redis-server processes (the shared cache across replicas).
 pkgs=(libegl1 libopengl0 libgl1-mesa-dri libgomp1 ca-certificates)
-[ "$extras" = "test" ] && pkgs+=(redis-server)
+# the browser tests drive Debian's chromium (Playwright is pointed at it; no browser is downloaded)
+[ "$extras" = "test" ] && pkgs+=(redis-server chromium)
 for p in "${pkgs[@]}"; do have_pkg "$p" || need+=("$p"); done
 PY=""
 for c in python3.11 python3; do

@@ -53,7 +53,7 @@ def table(request: Request, ident: str) -> Table:
 
 
 def _is_key(ident: str) -> bool:
-    return len(ident) == 24 and all(c in "0123456789abcdef" for c in ident)
+    return len(ident) == 32 and all(c in "0123456789abcdef" for c in ident)
 
 
 def regions_of(request: Request, t: Table) -> list[dict]:
@@ -104,7 +104,7 @@ def document(request: Request, ident: str, t: Table) -> dict:
                      {"type": "object", "properties": {"rows": {"type": "array", "items": _ROW}},
                       "required": ["rows"]}]}}}}},
              responses={201: {"content": {"application/json": {"example": {
-                 "id": "0123456789abcdef01234567", "href": "/api/v1/indicators/0123456789abcdef01234567",
+                 "id": "0123456789abcdef0123456789abcdef", "href": "/api/v1/indicators/0123456789abcdef0123456789abcdef",
                  "rows": 2, "indicators": ["ENV3.1"], "regions": ["DE14", "RO024"], "scenarios": ["CAP209"]}}}}})
 async def post_indicators(request: Request) -> JSONResponse:
     body = await request.body()

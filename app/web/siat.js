@@ -218,19 +218,24 @@ const SIAT = (() => {
     const close = el("button", { class: "close", id: "overlay-close", text: "\u00d7 Close explanations" });
     document.body.append(layer);
     function open() {
-      layer.replaceChildren(el("div", { class: "intro", text: intro }), close);
-      const placed = [];
+      const bar = el("div", { class: "top" }, el("div", { class: "intro", text: intro }), close);
+      layer.replaceChildren(bar);
+      layer.hidden = false;
+      const placed = [{ x: 0, y: window.scrollY, w: window.innerWidth, h: bar.offsetHeight + 10 }];
       let n = 0;
-      document.querySelectorAll("[data-help]").forEach(target => {
+      const targets = [...document.querySelectorAll("[data-help]")].filter(t => {
+        const r = t.getBoundingClientRect();
+        return r.width && r.height && !t.closest(".overlay");
+      });
+      targets.sort((a, b) => a.getBoundingClientRect().top - b.getBoundingClientRect().top);
+      targets.forEach(target => {
         const r = target.getBoundingClientRect();
-        if (!r.width || !r.height || target.closest(".overlay")) return;
-        if (r.bottom < 0 || r.top > window.innerHeight * 3) return;
         n += 1;
         const top = r.top + window.scrollY, left = r.left + window.scrollX;
         layer.append(el("div", { class: "mark", style: { top: `${top - 3}px`, left: `${left - 3}px`, width: `${r.width + 6}px`, height: `${r.height + 6}px` } }));
         const note = el("div", { class: "note" }, el("b", { text: String(n) }), target.getAttribute("data-help"));
         layer.append(note);
-        const w = Math.min(note.offsetWidth, window.innerWidth - 16);
+        const w = note.offsetWidth;
         let x = Math.min(Math.max(8, left), window.scrollX + window.innerWidth - w - 8);
         let y = top + r.height + 6;
         if (r.height > 220) y = top + 8;  // a big element: its note inside it
@@ -241,6 +246,7 @@ const SIAT = (() => {
         }
         note.style.left = `${x}px`; note.style.top = `${y}px`;
         placed.push({ x, y, w, h: note.offsetHeight });
+        target.dataset.helpNumber = String(n);
       });
       layer.hidden = false;
       button.setAttribute("aria-expanded", "true");
