@@ -33,6 +33,7 @@ the centre ("we extrapolate the colour scheme and cut it off respectively above 
 zero"): the classes shown are those the data (and ``range``) reach. Classes are
 ``[lower, upper)``, the last one closed; values off either end fall into the end classes.
 """
+
 from __future__ import annotations
 
 import ast
@@ -46,8 +47,10 @@ from palettable.colorbrewer import diverging, qualitative
 
 from .errors import InputError
 
-CREDIT = ("Colours from www.ColorBrewer.org by Cynthia A. Brewer, Geography, Pennsylvania State "
-          "University (Apache-2.0)")
+CREDIT = (
+    "Colours from www.ColorBrewer.org by Cynthia A. Brewer, Geography, Pennsylvania State "
+    "University (Apache-2.0)"
+)
 
 Method = Literal["equal", "clamped", "sd", "percentile", "damage", "manual"]
 METHODS: tuple[str, ...] = ("equal", "clamped", "sd", "percentile", "damage", "manual")
@@ -57,8 +60,8 @@ METHODS: tuple[str, ...] = ("equal", "clamped", "sd", "percentile", "damage", "m
 class Scheme:
     id: str
     title: str
-    role: str                    # where SIAT uses it (report section 5)
-    colours: tuple[str, ...]     # '#RRGGBB', lowest class first
+    role: str  # where SIAT uses it (report section 5)
+    colours: tuple[str, ...]  # '#RRGGBB', lowest class first
     labels: tuple[str, ...] = ()  # names of the classes of a binary or categorical scheme
     credit: str | None = None
 
@@ -78,27 +81,70 @@ def _brewer(name: str) -> tuple[str, ...]:
 
 
 def _set1(*names: str) -> tuple[str, ...]:
-    set1 = dict(zip(("red", "blue", "green", "purple", "orange", "yellow", "brown", "pink", "grey"),
-                    _brewer("Set1_9")))
+    set1 = dict(
+        zip(
+            ("red", "blue", "green", "purple", "orange", "yellow", "brown", "pink", "grey"), _brewer("Set1_9")
+        )
+    )
     return tuple(set1[n] for n in names)
 
 
-SCHEMES: dict[str, Scheme] = {s.id: s for s in (
-    Scheme("PuOr9", "Purple-white-orange, 9 classes", "indicator values (5.3.1)", _brewer("PuOr_9"),
-           credit=CREDIT),
-    Scheme("PuOr11", "Purple-white-orange, 11 classes", "indicator values (5.3.1)", _brewer("PuOr_11"),
-           credit=CREDIT),
-    Scheme("BrBG9", "Green-white-brown, 9 classes", "land-use change (5.3.1)", _brewer("BrBG_9"),
-           credit=CREDIT),
-    Scheme("BrBG11", "Green-white-brown, 11 classes", "land-use change (5.3.1)", _brewer("BrBG_11"),
-           credit=CREDIT),
-    Scheme("red_green", "Red/green binary", "sustainability risk (5.3.4)", _set1("red", "green"),
-           labels=("sustainability risk", "no risk"), credit=CREDIT),
-    Scheme("traffic_light", "Red/yellow/green traffic light", "quality estimate (5.3.5)",
-           _set1("red", "yellow", "green"), labels=("weak", "moderate", "good"), credit=CREDIT),
-    Scheme("black_white", "Black/white binary", "selected regions (5.3.3)", ("#FFFFFF", "#000000"),
-           labels=("not selected", "selected")),
-)}
+SCHEMES: dict[str, Scheme] = {
+    s.id: s
+    for s in (
+        Scheme(
+            "PuOr9",
+            "Purple-white-orange, 9 classes",
+            "indicator values (5.3.1)",
+            _brewer("PuOr_9"),
+            credit=CREDIT,
+        ),
+        Scheme(
+            "PuOr11",
+            "Purple-white-orange, 11 classes",
+            "indicator values (5.3.1)",
+            _brewer("PuOr_11"),
+            credit=CREDIT,
+        ),
+        Scheme(
+            "BrBG9",
+            "Green-white-brown, 9 classes",
+            "land-use change (5.3.1)",
+            _brewer("BrBG_9"),
+            credit=CREDIT,
+        ),
+        Scheme(
+            "BrBG11",
+            "Green-white-brown, 11 classes",
+            "land-use change (5.3.1)",
+            _brewer("BrBG_11"),
+            credit=CREDIT,
+        ),
+        Scheme(
+            "red_green",
+            "Red/green binary",
+            "sustainability risk (5.3.4)",
+            _set1("red", "green"),
+            labels=("sustainability risk", "no risk"),
+            credit=CREDIT,
+        ),
+        Scheme(
+            "traffic_light",
+            "Red/yellow/green traffic light",
+            "quality estimate (5.3.5)",
+            _set1("red", "yellow", "green"),
+            labels=("weak", "moderate", "good"),
+            credit=CREDIT,
+        ),
+        Scheme(
+            "black_white",
+            "Black/white binary",
+            "selected regions (5.3.3)",
+            ("#FFFFFF", "#000000"),
+            labels=("not selected", "selected"),
+        ),
+    )
+}
 
 
 def scheme(name: str) -> Scheme:
@@ -109,10 +155,11 @@ def scheme(name: str) -> Scheme:
 
 # --- classification --------------------------------------------------------------------------
 
+
 @dataclass
 class ClassInfo:
-    index: int                 # colour index in the scheme
-    lower: float | None        # None: open
+    index: int  # colour index in the scheme
+    lower: float | None  # None: open
     upper: float | None
     colour: str
     count: int = 0
@@ -124,9 +171,9 @@ class Classification:
     scheme: str
     method: str
     centre: float
-    classes: list[ClassInfo]           # the classes shown, lowest first
-    class_of: list[int | None]         # per value: colour index (None for a missing value)
-    colours: tuple[str, ...]           # the scheme's colours, reversed if asked
+    classes: list[ClassInfo]  # the classes shown, lowest first
+    class_of: list[int | None]  # per value: colour index (None for a missing value)
+    colours: tuple[str, ...]  # the scheme's colours, reversed if asked
     extent: tuple[float, float] | None
     params: dict = field(default_factory=dict)
     credit: str | None = None
@@ -141,20 +188,45 @@ class Classification:
         return [None if i is None else self.colours[i] for i in self.class_of]
 
     def as_dict(self) -> dict:
-        return {"scheme": self.scheme, "method": self.method, "centre": self.centre,
-                "extent": list(self.extent) if self.extent else None, "params": self.params,
-                "classes": [{"class": c.index, "lower": c.lower, "upper": c.upper, "colour": c.colour,
-                             "count": c.count, "label": c.label} for c in self.classes],
-                "breaks": self.breaks, "class_of": self.class_of, "colour_of": self.colour_of,
-                "credit": self.credit}
+        return {
+            "scheme": self.scheme,
+            "method": self.method,
+            "centre": self.centre,
+            "extent": list(self.extent) if self.extent else None,
+            "params": self.params,
+            "classes": [
+                {
+                    "class": c.index,
+                    "lower": c.lower,
+                    "upper": c.upper,
+                    "colour": c.colour,
+                    "count": c.count,
+                    "label": c.label,
+                }
+                for c in self.classes
+            ],
+            "breaks": self.breaks,
+            "class_of": self.class_of,
+            "colour_of": self.colour_of,
+            "credit": self.credit,
+        }
 
 
-def classify(values, method: str = "equal", scheme_id: str = "PuOr9", *,
-             centre: float | None = None, threshold: float | None = None,
-             value_range: tuple[float, float] | None = None, step: float | None = None,
-             breaks: list[float] | None = None, jump: bool = False,
-             exceed: Literal["above", "below"] = "above", function: str | None = None,
-             reverse: bool = False) -> Classification:
+def classify(
+    values,
+    method: str = "equal",
+    scheme_id: str = "PuOr9",
+    *,
+    centre: float | None = None,
+    threshold: float | None = None,
+    value_range: tuple[float, float] | None = None,
+    step: float | None = None,
+    breaks: list[float] | None = None,
+    jump: bool = False,
+    exceed: Literal["above", "below"] = "above",
+    function: str | None = None,
+    reverse: bool = False,
+) -> Classification:
     """Classes of ``values`` (numbers; None or NaN for missing) on a scheme; see the module."""
     palette = scheme(scheme_id)
     colours = palette.colours[::-1] if reverse else palette.colours
@@ -168,10 +240,31 @@ def classify(values, method: str = "equal", scheme_id: str = "PuOr9", *,
         raise InputError(("values", "must be finite numbers (or null for missing)"))
     data = v[~np.isnan(v)]
     k = palette.k
-    _check(method, k, data.size > 0, centre=centre, threshold=threshold, value_range=value_range, step=step,
-           breaks=breaks, jump=jump, exceed=exceed, function=function)
-    params = {name: p for name, p in (("centre", centre), ("threshold", threshold), ("range", value_range),
-                                      ("step", step), ("breaks", breaks), ("function", function)) if p is not None}
+    _check(
+        method,
+        k,
+        data.size > 0,
+        centre=centre,
+        threshold=threshold,
+        value_range=value_range,
+        step=step,
+        breaks=breaks,
+        jump=jump,
+        exceed=exceed,
+        function=function,
+    )
+    params = {
+        name: p
+        for name, p in (
+            ("centre", centre),
+            ("threshold", threshold),
+            ("range", value_range),
+            ("step", step),
+            ("breaks", breaks),
+            ("function", function),
+        )
+        if p is not None
+    }
     if jump:
         params.update(jump=True, exceed=exceed)
     if reverse:
@@ -193,8 +286,9 @@ def classify(values, method: str = "equal", scheme_id: str = "PuOr9", *,
     elif method == "percentile":
         z = float(np.median(data))
         p = step or 100.0 / k
-        edges = np.concatenate([[-np.inf], np.percentile(data, [50.0 + (i - k / 2) * p for i in range(1, k)]),
-                                [np.inf]])
+        edges = np.concatenate(
+            [[-np.inf], np.percentile(data, [50.0 + (i - k / 2) * p for i in range(1, k)]), [np.inf]]
+        )
     else:
         z = float(centre if centre is not None else threshold if threshold is not None else 0.0)
         tz, t_lo, t_hi = (z, lo, hi) if f is None else (float(x) for x in f(np.array([z, lo, hi])))
@@ -261,8 +355,17 @@ def _tidy(x: float) -> float:
     return float(f"{x:.12g}")
 
 
-def _manual(out: Classification, k: int, v: np.ndarray, data: np.ndarray, breaks: list[float], centre,
-            threshold, jump: bool, exceed: str) -> Classification:
+def _manual(
+    out: Classification,
+    k: int,
+    v: np.ndarray,
+    data: np.ndarray,
+    breaks: list[float],
+    centre,
+    threshold,
+    jump: bool,
+    exceed: str,
+) -> Classification:
     """Manual breaks: the class holding the centre gets the middle colour, the others the next
     ones out; with jump, values exceeding the threshold take the extreme class."""
     b = [float(x) for x in breaks]
@@ -271,10 +374,14 @@ def _manual(out: Classification, k: int, v: np.ndarray, data: np.ndarray, breaks
         t = float(threshold)
         edges = np.array([-np.inf, *b, t, np.inf] if exceed == "above" else [-np.inf, t, *b, np.inf])
         n = len(edges) - 1
-        over = n - 1 if exceed == "above" else 0          # the class of the values over the threshold
+        over = n - 1 if exceed == "above" else 0  # the class of the values over the threshold
         safe = [j for j in range(n) if j != over]
         # the class next to the threshold on the safe side is the middle one, unless told otherwise
-        j_z = _class_index(np.array([float(centre)]), edges)[0] if centre is not None else safe[-1 if over else 0]
+        j_z = (
+            _class_index(np.array([float(centre)]), edges)[0]
+            if centre is not None
+            else safe[-1 if over else 0]
+        )
         j_z = min(max(int(j_z), safe[0]), safe[-1])
     else:
         edges = np.array([-np.inf, *b, np.inf])
@@ -288,19 +395,32 @@ def _manual(out: Classification, k: int, v: np.ndarray, data: np.ndarray, breaks
         room_above, room_below = (room_above - 1, room_below) if over else (room_above, room_below - 1)
     problems = []
     if j_z - safe[0] > room_below:
-        problems.append(("breaks", f"{j_z - safe[0]} classes below the centre class; {out.scheme} has room "
-                                   f"for {room_below}"))
+        problems.append(
+            (
+                "breaks",
+                f"{j_z - safe[0]} classes below the centre class; {out.scheme} has room for {room_below}",
+            )
+        )
     if safe[-1] - j_z > room_above:
-        problems.append(("breaks", f"{safe[-1] - j_z} classes above the centre class; {out.scheme} has room "
-                                   f"for {room_above}"))
+        problems.append(
+            (
+                "breaks",
+                f"{safe[-1] - j_z} classes above the centre class; {out.scheme} has room for {room_above}",
+            )
+        )
     if problems:
         raise InputError(problems)
     j = _class_index(v, edges)
     if jump and exceed == "above":  # a value at the threshold has not exceeded it
         j = np.where(v == float(threshold), n - 2, j)
     for jj in range(n):
-        c = ClassInfo(colour[jj], _finite(edges[jj]), _finite(edges[jj + 1]), out.colours[colour[jj]],
-                      int(np.count_nonzero((j == jj) & ~np.isnan(v))))
+        c = ClassInfo(
+            colour[jj],
+            _finite(edges[jj]),
+            _finite(edges[jj + 1]),
+            out.colours[colour[jj]],
+            int(np.count_nonzero((j == jj) & ~np.isnan(v))),
+        )
         c.label = label(c.lower, c.upper)
         out.classes.append(c)
     if jump:
@@ -311,8 +431,20 @@ def _manual(out: Classification, k: int, v: np.ndarray, data: np.ndarray, breaks
     return out
 
 
-def _check(method: str, k: int, has_data: bool, *, centre, threshold, value_range, step, breaks, jump, exceed,
-           function) -> None:
+def _check(
+    method: str,
+    k: int,
+    has_data: bool,
+    *,
+    centre,
+    threshold,
+    value_range,
+    step,
+    breaks,
+    jump,
+    exceed,
+    function,
+) -> None:
     """Every parameter problem at once, each naming its field."""
     problems = []
     if value_range is not None and (len(value_range) != 2 or not value_range[0] < value_range[1]):
@@ -324,21 +456,32 @@ def _check(method: str, k: int, has_data: bool, *, centre, threshold, value_rang
             problems.append(("scheme", "clamped needs at least 3 colours (two are the open end classes)"))
     if method in ("sd", "percentile"):
         if centre is not None:
-            problems.append(("centre", f"{method} classes are centred at the "
-                                       f"{'mean' if method == 'sd' else 'median'}: leave centre out"))
+            problems.append(
+                (
+                    "centre",
+                    f"{method} classes are centred at the "
+                    f"{'mean' if method == 'sd' else 'median'}: leave centre out",
+                )
+            )
         if value_range is not None:
             problems.append(("range", f"{method} takes its classes from the values: leave range out"))
         if not has_data:
             problems.append(("values", f"{method} needs at least one number"))
     if step is not None:
         if method not in ("sd", "percentile"):
-            problems.append(("step", "only sd (SDs per class) and percentile (percentage points per class) "
-                                     "take a step"))
+            problems.append(
+                ("step", "only sd (SDs per class) and percentile (percentage points per class) take a step")
+            )
         elif not step > 0:
             problems.append(("step", "must be > 0"))
         elif method == "percentile" and k > 2 and 50 + (k / 2 - 1) * step >= 100:
-            problems.append(("step", f"must be < {fmt(50 / (k / 2 - 1))} percentage points for {k} classes "
-                                     "(the outer breaks must stay within 0-100)"))
+            problems.append(
+                (
+                    "step",
+                    f"must be < {fmt(50 / (k / 2 - 1))} percentage points for {k} classes "
+                    "(the outer breaks must stay within 0-100)",
+                )
+            )
     if method == "manual":
         if not breaks:
             problems.append(("breaks", "required for manual: one or more class boundaries, ascending"))
@@ -347,8 +490,13 @@ def _check(method: str, k: int, has_data: bool, *, centre, threshold, value_rang
         elif jump and threshold is not None:
             side = "below" if exceed == "above" else "above"
             if any((b >= threshold) if exceed == "above" else (b <= threshold) for b in breaks):
-                problems.append(("breaks", f"with jump, every break must lie {side} the threshold "
-                                           f"{fmt(threshold)} (values {exceed} it all take the extreme class)"))
+                problems.append(
+                    (
+                        "breaks",
+                        f"with jump, every break must lie {side} the threshold "
+                        f"{fmt(threshold)} (values {exceed} it all take the extreme class)",
+                    )
+                )
     elif breaks is not None:
         problems.append(("breaks", "only manual takes breaks"))
     if jump:
@@ -358,8 +506,9 @@ def _check(method: str, k: int, has_data: bool, *, centre, threshold, value_rang
             problems.append(("threshold", "required with jump: exceeding it goes to the extreme class"))
     if method == "damage":
         if not function:
-            problems.append(("function", "required for damage: the damage as a function of x, "
-                                         "e.g. 1 - exp(-x / 50)"))
+            problems.append(
+                ("function", "required for damage: the damage as a function of x, e.g. 1 - exp(-x / 50)")
+            )
     elif function is not None:
         problems.append(("function", "only damage takes a function"))
     if method in ("equal", "damage") and not has_data and value_range is None:
@@ -370,19 +519,30 @@ def _check(method: str, k: int, has_data: bool, *, centre, threshold, value_rang
 
 # --- damage functions: a small, safe expression language in x -----------------------------
 
-_FUNCS = {"exp": np.exp, "log": np.log, "log10": np.log10, "sqrt": np.sqrt, "abs": np.abs, "tanh": np.tanh,
-          "atan": np.arctan}
+_FUNCS = {
+    "exp": np.exp,
+    "log": np.log,
+    "log10": np.log10,
+    "sqrt": np.sqrt,
+    "abs": np.abs,
+    "tanh": np.tanh,
+    "atan": np.arctan,
+}
 _CONSTS = {"pi": math.pi, "e": math.e}
-_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
-           ast.Pow: operator.pow}
+_BINOPS = {
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+    ast.Pow: operator.pow,
+}
 _UNARY = {ast.USub: operator.neg, ast.UAdd: operator.pos}
 
 
 def _function(text: str):
     """The damage function ``text`` (in x) as a numpy callable; refuses anything but arithmetic,
     numbers, x, pi, e and exp, log, log10, sqrt, abs, tanh, atan."""
-    rule = ("an expression in x with numbers, + - * / **, ( ), pi, e and "
-            f"{', '.join(_FUNCS)} (got {text!r})")
+    rule = f"an expression in x with numbers, + - * / **, ( ), pi, e and {', '.join(_FUNCS)} (got {text!r})"
     if not isinstance(text, str) or len(text) > 200:
         raise InputError(("function", "must be at most 200 characters"))
     try:
@@ -393,8 +553,11 @@ def _function(text: str):
     def build(node):
         if isinstance(node, ast.Expression):
             return build(node.body)
-        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) \
-                and not isinstance(node.value, bool):
+        if (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, (int, float))
+            and not isinstance(node.value, bool)
+        ):
             value = float(node.value)
             return lambda x: value
         if isinstance(node, ast.Name) and node.id == "x":
@@ -408,8 +571,13 @@ def _function(text: str):
         if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
             op, operand = _UNARY[type(node.op)], build(node.operand)
             return lambda x: op(operand(x))
-        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in _FUNCS \
-                and len(node.args) == 1 and not node.keywords:
+        if (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Name)
+            and node.func.id in _FUNCS
+            and len(node.args) == 1
+            and not node.keywords
+        ):
             fn, arg = _FUNCS[node.func.id], build(node.args[0])
             return lambda x: fn(arg(x))
         raise InputError(("function", f"must be {rule}"))
@@ -431,8 +599,13 @@ def _damage(f, v: np.ndarray, lo: float | None, hi: float | None) -> np.ndarray:
         if not np.isfinite(ys).all():
             raise InputError(("function", f"must give a finite number for every x in [{fmt(lo)}, {fmt(hi)}]"))
         if not (np.diff(ys) > 0).all():
-            raise InputError(("function", f"must increase with x over the values' range [{fmt(lo)}, {fmt(hi)}] "
-                                          "(negate it if damage falls as x rises)"))
+            raise InputError(
+                (
+                    "function",
+                    f"must increase with x over the values' range [{fmt(lo)}, {fmt(hi)}] "
+                    "(negate it if damage falls as x rises)",
+                )
+            )
     out = f(v)
     out[np.isnan(v)] = np.nan
     return out
@@ -462,6 +635,7 @@ def _inverse(f, targets: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 
 # --- labels ---------------------------------------------------------------------------------
+
 
 def fmt(x: float) -> str:
     """A class edge for people: four significant digits, no exponent, no trailing zeros."""

@@ -2,6 +2,7 @@
 (engine/data/europe.json, made by scripts/make_europe.py), for the Visualisation Matrix's
 country order selector and the thematic map. Coordinates are EPSG:3035 (ETRS89-LAEA), the
 grids' CRS; outlines in km."""
+
 from __future__ import annotations
 
 import json
@@ -32,8 +33,10 @@ def _load(name: str) -> dict:
 @lru_cache(maxsize=1)
 def outlines() -> list[dict]:
     """[{id (ISO numeric), name, rings: [(n, 2) km arrays]}]"""
-    return [{"id": c["id"], "name": c["name"], "rings": [np.asarray(r, np.float64) for r in c["rings"]]}
-            for c in _load("europe.json")["countries"]]
+    return [
+        {"id": c["id"], "name": c["name"], "rings": [np.asarray(r, np.float64) for r in c["rings"]]}
+        for c in _load("europe.json")["countries"]
+    ]
 
 
 def _centroid(rings: list[np.ndarray]) -> tuple[float, float]:
@@ -60,7 +63,9 @@ def member_states() -> dict[str, dict]:
     for s in _load("member_states.json")["states"]:
         row = dict(s)
         shape = by_id.get(s["iso_numeric"])
-        row["centroid_x"], row["centroid_y"] = (round(v) for v in _centroid(shape["rings"])) if shape else (None, None)
+        row["centroid_x"], row["centroid_y"] = (
+            (round(v) for v in _centroid(shape["rings"])) if shape else (None, None)
+        )
         out[s["code"]] = row
     return out
 

@@ -9,6 +9,7 @@ box, the land-use shares of every known landscape are indicators of the Environm
 (``LU1`` .. ``LU9``, the land-use codes, in % of the landscape), so the dialogues work without
 an upload.
 """
+
 from __future__ import annotations
 
 import csv
@@ -23,14 +24,42 @@ from .errors import InputError
 from .landuse import LAND_USES
 
 DIMENSIONS = ("Social", "Environment", "Economy")
-_DIMENSION_NAMES = {"social": "Social", "soc": "Social", "environment": "Environment", "env": "Environment",
-                    "environmental": "Environment", "economy": "Economy", "eco": "Economy", "economic": "Economy"}
-FIELDS = ("region", "indicator", "name", "dimension", "unit", "baseline", "policy", "scenario", "threshold",
-          "fact_sheet")
+_DIMENSION_NAMES = {
+    "social": "Social",
+    "soc": "Social",
+    "environment": "Environment",
+    "env": "Environment",
+    "environmental": "Environment",
+    "economy": "Economy",
+    "eco": "Economy",
+    "economic": "Economy",
+}
+FIELDS = (
+    "region",
+    "indicator",
+    "name",
+    "dimension",
+    "unit",
+    "baseline",
+    "policy",
+    "scenario",
+    "threshold",
+    "fact_sheet",
+)
 REQUIRED = ("region", "indicator", "name", "dimension", "baseline", "policy")
-_ALIASES = {"indicator_id": "indicator", "id": "indicator", "fact_sheet_url": "fact_sheet", "factsheet": "fact_sheet",
-            "fact_sheet_link": "fact_sheet", "indicator_name": "name", "units": "unit", "region_code": "region",
-            "nuts": "region", "policy_case": "policy", "base": "baseline"}
+_ALIASES = {
+    "indicator_id": "indicator",
+    "id": "indicator",
+    "fact_sheet_url": "fact_sheet",
+    "factsheet": "fact_sheet",
+    "fact_sheet_link": "fact_sheet",
+    "indicator_name": "name",
+    "units": "unit",
+    "region_code": "region",
+    "nuts": "region",
+    "policy_case": "policy",
+    "base": "baseline",
+}
 MAX_ROWS = 20_000
 MAX_PROBLEMS = 20
 DEFAULT_SCENARIO = "policy"
@@ -50,7 +79,7 @@ class Indicator:
     dimension: str
     unit: str = ""
     threshold: float | None = None
-    source: str = "upload"   # "upload" or "landscape" (the built-in land-use shares)
+    source: str = "upload"  # "upload" or "landscape" (the built-in land-use shares)
 
 
 @dataclass(frozen=True)
@@ -81,8 +110,12 @@ class Table:
 
     def to_json(self) -> bytes:
         """Canonical JSON: the same table always gives the same bytes (and id)."""
-        doc = {"indicators": [asdict(i) for i in sorted(self.indicators.values(), key=lambda i: i.id)],
-               "values": [asdict(v) for v in sorted(self.values, key=lambda v: (v.indicator, v.region, v.scenario))]}
+        doc = {
+            "indicators": [asdict(i) for i in sorted(self.indicators.values(), key=lambda i: i.id)],
+            "values": [
+                asdict(v) for v in sorted(self.values, key=lambda v: (v.indicator, v.region, v.scenario))
+            ],
+        }
         return json.dumps(doc, sort_keys=True, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
 
     @classmethod
@@ -99,6 +132,7 @@ class Table:
 
 
 # --- parsing -------------------------------------------------------------------------------
+
 
 def parse_csv(text: str) -> Table:
     text = text.lstrip("\ufeff")
@@ -142,7 +176,7 @@ def parse_json(data) -> Table:
     if not isinstance(data, list):
         raise InputError(("body", 'must be a list of rows, or {"rows": [...]}'))
     rows = []
-    for i, row in enumerate(data[:MAX_ROWS + 1]):
+    for i, row in enumerate(data[: MAX_ROWS + 1]):
         if not isinstance(row, dict):
             rows.append((f"rows.{i}", {"__notobject__": True}))
             continue
@@ -159,8 +193,9 @@ def _header_problems(names: list[str], where: str) -> list[tuple[str, str]]:
     problems = []
     unknown = [n for n in names if n not in FIELDS]
     if unknown:
-        problems.append((where, f"unknown column {', '.join(repr(u) for u in unknown)}; columns are "
-                                f"{', '.join(FIELDS)}"))
+        problems.append(
+            (where, f"unknown column {', '.join(repr(u) for u in unknown)}; columns are {', '.join(FIELDS)}")
+        )
     missing = [f for f in REQUIRED if f not in names]
     if missing:
         problems.append((where, f"missing column {', '.join(missing)} (required: {', '.join(REQUIRED)})"))
@@ -198,12 +233,23 @@ def _table(rows: list[tuple[str, dict]], decimal_comma: bool, columns: int | Non
         if seen is None:
             indicators[ind.id] = (where, ind)
         elif seen[1] != ind:
-            field = next(f for f in ("name", "dimension", "unit", "threshold") if getattr(seen[1], f) != getattr(ind, f))
-            problems.append((f"{where}.{field}", f"indicator {ind.id} has {field} {getattr(seen[1], field)!r} at "
-                                                 f"{seen[0]}; one indicator has one {field}"))
+            field = next(
+                f
+                for f in ("name", "dimension", "unit", "threshold")
+                if getattr(seen[1], f) != getattr(ind, f)
+            )
+            problems.append(
+                (
+                    f"{where}.{field}",
+                    f"indicator {ind.id} has {field} {getattr(seen[1], field)!r} at "
+                    f"{seen[0]}; one indicator has one {field}",
+                )
+            )
         k = (value.region, value.indicator, value.scenario)
         if k in values:
-            problems.append((where, f"{value.region} / {value.indicator} / {value.scenario} is also at {values[k]}"))
+            problems.append(
+                (where, f"{value.region} / {value.indicator} / {value.scenario} is also at {values[k]}")
+            )
         else:
             values[k] = where
         out.append(value)
@@ -211,8 +257,9 @@ def _table(rows: list[tuple[str, dict]], decimal_comma: bool, columns: int | Non
             break
     if problems:
         extra = len(problems) - MAX_PROBLEMS
-        shown = problems[:MAX_PROBLEMS] + ([("body", f"... and more problems after these {MAX_PROBLEMS}")]
-                                           if extra > 0 else [])
+        shown = problems[:MAX_PROBLEMS] + (
+            [("body", f"... and more problems after these {MAX_PROBLEMS}")] if extra > 0 else []
+        )
         raise InputError(shown)
     return Table({k: v[1] for k, v in indicators.items()}, out)
 
@@ -220,8 +267,9 @@ def _table(rows: list[tuple[str, dict]], decimal_comma: bool, columns: int | Non
 def _row(where: str, row: dict, decimal_comma: bool, problems: list) -> tuple[Indicator, Value] | None:
     before = len(problems)
 
-    def text(field: str, pattern: re.Pattern | None, rule: str, default: str | None = None,
-             limit: int = 200) -> str | None:
+    def text(
+        field: str, pattern: re.Pattern | None, rule: str, default: str | None = None, limit: int = 200
+    ) -> str | None:
         raw = row.get(field)
         if raw is None or (isinstance(raw, str) and not raw.strip()):
             if default is None and field in REQUIRED:
@@ -264,26 +312,43 @@ def _row(where: str, row: dict, decimal_comma: bool, problems: list) -> tuple[In
     region = text("region", _REGION, "1 to 16 letters, digits or _ (a NUTS code: DE14)")
     ident = text("indicator", _INDICATOR, "a letter or digit, then up to 31 letters, digits, '_', '-' or '.'")
     if ident in LAND_USE_IDS:
-        problems.append((f"{where}.indicator", f"{ident}: LU1 to LU9 are the built-in land-use shares; "
-                                               "choose another id"))
+        problems.append(
+            (f"{where}.indicator", f"{ident}: LU1 to LU9 are the built-in land-use shares; choose another id")
+        )
     name = text("name", None, "at most 200 characters")
     dim_raw = text("dimension", None, "Social, Environment or Economy", limit=32)
     dimension = None
     if dim_raw is not None:
         dimension = _DIMENSION_NAMES.get(dim_raw.lower())
         if dimension is None:
-            problems.append((f"{where}.dimension", f"must be Social, Environment or Economy (got {dim_raw[:40]!r})"))
+            problems.append(
+                (f"{where}.dimension", f"must be Social, Environment or Economy (got {dim_raw[:40]!r})")
+            )
     unit = text("unit", None, "at most 32 characters", default="", limit=32)
-    scenario = text("scenario", _SCENARIO, "a letter, then up to 31 letters, digits or _ (CAP209)",
-                    default=DEFAULT_SCENARIO)
-    fact_sheet = text("fact_sheet", _URL, "an http:// or https:// address of at most 500 characters", default="",
-                      limit=500) or None
+    scenario = text(
+        "scenario",
+        _SCENARIO,
+        "a letter, then up to 31 letters, digits or _ (CAP209)",
+        default=DEFAULT_SCENARIO,
+    )
+    fact_sheet = (
+        text(
+            "fact_sheet",
+            _URL,
+            "an http:// or https:// address of at most 500 characters",
+            default="",
+            limit=500,
+        )
+        or None
+    )
     baseline, policy = number("baseline", True), number("policy", True)
     threshold = number("threshold", False)
     if len(problems) > before:
         return None
-    return (Indicator(ident, name, dimension, unit or "", threshold, "upload"),
-            Value(region, ident, scenario, baseline, policy, fact_sheet))
+    return (
+        Indicator(ident, name, dimension, unit or "", threshold, "upload"),
+        Value(region, ident, scenario, baseline, policy, fact_sheet),
+    )
 
 
 def parse(body: bytes, content_type: str) -> Table:
@@ -311,30 +376,45 @@ def parse(body: bytes, content_type: str) -> Table:
 
 # --- the built-in land-use indicators -------------------------------------------------------
 
+
 def land_use_table(landscapes: list[tuple[str, object]]) -> Table:
     """The land-use shares of the landscapes (id, spec) as Environment indicators, in % of the
     landscape: one value per land use and policy case. Where several landscapes share a
     region, the region's values are its preset's (the landscape whose id is the region code),
     else those of the first landscape by id."""
     from .spec import Plan
+
     chosen: dict[str, tuple[str, object]] = {}
     for ident, spec in sorted(landscapes, key=lambda x: (x[0] != x[1].region, x[0])):
         chosen.setdefault(spec.region, (ident, spec))
-    indicators = {i: Indicator(i, f"Land use: {lu.label.lower()} (share of the landscape)", "Environment",
-                               "% of landscape", None, "landscape") for i, lu in LAND_USE_IDS.items()}
+    indicators = {
+        i: Indicator(
+            i,
+            f"Land use: {lu.label.lower()} (share of the landscape)",
+            "Environment",
+            "% of landscape",
+            None,
+            "landscape",
+        )
+        for i, lu in LAND_USE_IDS.items()
+    }
     values = []
     for region, (ident, spec) in sorted(chosen.items()):
         shares = Plan(spec).shares
         for scenario in [s for s in shares if s != "baseline"]:
             for i, lu in LAND_USE_IDS.items():
-                values.append(Value(region, i, scenario, _pct(shares["baseline"][lu.key]),
-                                    _pct(shares[scenario][lu.key])))
+                values.append(
+                    Value(
+                        region, i, scenario, _pct(shares["baseline"][lu.key]), _pct(shares[scenario][lu.key])
+                    )
+                )
     return Table(indicators, values)
 
 
 def scene_shares(spec) -> dict[str, dict[str, float]]:
     """scenario -> land-use id (LU1..) -> % of the landscape, as the generator was asked."""
     from .spec import Plan
+
     return {s: {i: _pct(sh[lu.key]) for i, lu in LAND_USE_IDS.items()} for s, sh in Plan(spec).shares.items()}
 
 

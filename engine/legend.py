@@ -1,6 +1,7 @@
 """Legends of a colour scheme, as SVG (text a browser or Flex draws) and PNG (Pillow): the
 classes, highest at the top, each a swatch and its range; the title and unit above; the
 ColorBrewer credit line below wherever a ColorBrewer scheme is shown (report 5.3.6)."""
+
 from __future__ import annotations
 
 import io
@@ -27,8 +28,12 @@ class Row:
     text: str
 
 
-def rows(palette: Scheme, edges: list[float | None] | None = None, classes: list[int] | None = None,
-         reverse: bool = False) -> list[Row]:
+def rows(
+    palette: Scheme,
+    edges: list[float | None] | None = None,
+    classes: list[int] | None = None,
+    reverse: bool = False,
+) -> list[Row]:
     """The legend's rows, lowest class first. Without edges, every colour of the scheme with
     its name (binary and traffic-light schemes) or its class score (-4 .. +4)."""
     colours = palette.colours[::-1] if reverse else palette.colours
@@ -55,8 +60,13 @@ def rows(palette: Scheme, edges: list[float | None] | None = None, classes: list
         if n == k:
             classes = list(range(k))
         elif 1 <= n <= MAX_CLASSES:
-            problems.append(("classes", f"required unless there are {k} classes: the colour index (0..{k - 1}) "
-                                        "of each class, as classify gives them"))
+            problems.append(
+                (
+                    "classes",
+                    f"required unless there are {k} classes: the colour index (0..{k - 1}) "
+                    "of each class, as classify gives them",
+                )
+            )
     if classes is not None:
         if len(classes) != n:
             problems.append(("classes", f"must give one colour index per class: {n} (got {len(classes)})"))
@@ -83,10 +93,14 @@ def svg(palette: Scheme, legend_rows: list[Row], title: str | None = None, units
         parts.append(f'<text x="{PAD}" y="{y}" font-size="13"{weight}>{escape(text)}</text>')
     y += 8 if head else 0
     for r in reversed(legend_rows):  # the highest class on top
-        parts.append(f'<rect x="{PAD}" y="{y + 3}" width="{SWATCH[0]}" height="{SWATCH[1]}" fill="{r.colour}" '
-                     'stroke="#666666" stroke-width="1"/>')
-        parts.append(f'<text x="{PAD + SWATCH[0] + 8}" y="{y + 16}" font-size="13">'
-                     f'{escape(r.text.replace("-", chr(0x2212)))}</text>')
+        parts.append(
+            f'<rect x="{PAD}" y="{y + 3}" width="{SWATCH[0]}" height="{SWATCH[1]}" fill="{r.colour}" '
+            'stroke="#666666" stroke-width="1"/>'
+        )
+        parts.append(
+            f'<text x="{PAD + SWATCH[0] + 8}" y="{y + 16}" font-size="13">'
+            f"{escape(r.text.replace('-', chr(0x2212)))}</text>"
+        )
         y += ROW
     y += 4
     for text in foot:
@@ -94,14 +108,29 @@ def svg(palette: Scheme, legend_rows: list[Row], title: str | None = None, units
         parts.append(f'<text x="{PAD}" y="{y}" font-size="10" fill="#444444">{escape(text)}</text>')
     height = y + PAD
     body = "\n".join(parts)
-    return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{WIDTH}" height="{height}" '
-            f'viewBox="0 0 {WIDTH} {height}" font-family="DejaVu Sans, Arial, sans-serif" role="img">\n'
-            f'<rect width="{WIDTH}" height="{height}" fill="#ffffff"/>\n{body}\n</svg>\n').encode("utf-8")
+    return (
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{WIDTH}" height="{height}" '
+        f'viewBox="0 0 {WIDTH} {height}" font-family="DejaVu Sans, Arial, sans-serif" role="img">\n'
+        f'<rect width="{WIDTH}" height="{height}" fill="#ffffff"/>\n{body}\n</svg>\n'
+    ).encode("utf-8")
 
 
 #: Pillow's built-in font has ASCII glyphs only: the signs a unit or label may hold, in ASCII.
-_SIGNS = str.maketrans({"€": "EUR", "²": "2", "³": "3", "−": "-", "≥": ">=", "≤": "<=", "µ": "u", "°": " deg",
-                        "×": "x", "‰": " per mille", "–": "-"})
+_SIGNS = str.maketrans(
+    {
+        "€": "EUR",
+        "²": "2",
+        "³": "3",
+        "−": "-",
+        "≥": ">=",
+        "≤": "<=",
+        "µ": "u",
+        "°": " deg",
+        "×": "x",
+        "‰": " per mille",
+        "–": "-",
+    }
+)
 
 
 def _font(size: int):
@@ -123,7 +152,7 @@ def png(palette: Scheme, legend_rows: list[Row], title: str | None = None, units
         y += 16
     y += 8 if head else 0
     for r in reversed(legend_rows):
-        rgb = tuple(int(r.colour[i:i + 2], 16) for i in (1, 3, 5))
+        rgb = tuple(int(r.colour[i : i + 2], 16) for i in (1, 3, 5))
         draw.rectangle([PAD, y + 3, PAD + SWATCH[0], y + 3 + SWATCH[1]], fill=rgb, outline=(102, 102, 102))
         draw.text((PAD + SWATCH[0] + 8, y + 4), _ascii(r.text.translate(_SIGNS)), fill=(0, 0, 0), font=big)
         y += ROW

@@ -3,6 +3,7 @@ landscape's land use (the report's colours, hill-shaded) or its change between t
 and a policy case (BrBG, classified by engine.colours), and an indicator over Europe's
 outlines. Each takes a bounding box and a size, as a WMS GetMap does, so a client zooms and
 pans by asking for another box."""
+
 from __future__ import annotations
 
 import io
@@ -22,13 +23,14 @@ from .preview import _ascii, _hillshade, scenario_map
 MAX_PX = 2048
 BLOCKS = (1, 2, 4, 8, 16, 32)
 CHANGE_SCHEME = "BrBG9"
-CHANGE_RANGE = (-100.0, 100.0)   # net change of a block, % of its area: the potential range
+CHANGE_RANGE = (-100.0, 100.0)  # net change of a block, % of its area: the potential range
 SEA, LAND, EU_LAND, BORDER = (214, 230, 240), (236, 236, 232), (250, 250, 248), (150, 150, 150)
 
 
 @dataclass(frozen=True)
 class Window:
     """What a map image shows: x0, y0, x1, y1 in its CRS's metres, at width x height px."""
+
     x0: float
     y0: float
     x1: float
@@ -42,8 +44,10 @@ class Window:
         return xs, ys
 
     def to_px(self, x, y, scale: float = 1.0):
-        return ((np.asarray(x) - self.x0) / (self.x1 - self.x0) * self.width * scale,
-                (self.y1 - np.asarray(y)) / (self.y1 - self.y0) * self.height * scale)
+        return (
+            (np.asarray(x) - self.x0) / (self.x1 - self.x0) * self.width * scale,
+            (self.y1 - np.asarray(y)) / (self.y1 - self.y0) * self.height * scale,
+        )
 
 
 def window(bbox: str | None, width: int, height: int, default: tuple[float, float, float, float]) -> Window:
@@ -77,6 +81,7 @@ def _png(pixels: np.ndarray) -> bytes:
 
 # --- a landscape's land use and its changes -------------------------------------------------
 
+
 def landscape_extent(ls) -> tuple[float, float, float, float]:
     rows, cols = ls.dem.shape
     return (0.0, 0.0, cols * ls.cellsize, rows * ls.cellsize)
@@ -101,14 +106,19 @@ def _sample(ls, win: Window, rgb: np.ndarray) -> np.ndarray:
 def change_summary(ls, policy: str) -> dict[str, dict[str, float]]:
     """Per land use: cells gained and lost between the baseline and the policy, and their hectares."""
     base, pol = ls.baseline.landuse, ls.scenarios[policy].landuse
-    ha = ls.cellsize ** 2 / 10_000
+    ha = ls.cellsize**2 / 10_000
     out = {}
     for lu in LAND_USES:
         gained = int(np.count_nonzero((pol == lu.code) & (base != lu.code)))
         lost = int(np.count_nonzero((base == lu.code) & (pol != lu.code)))
-        out[lu.key] = {"gained_cells": gained, "lost_cells": lost, "gained_ha": gained * ha, "lost_ha": lost * ha,
-                       "baseline_ha": int(np.count_nonzero(base == lu.code)) * ha,
-                       "policy_ha": int(np.count_nonzero(pol == lu.code)) * ha}
+        out[lu.key] = {
+            "gained_cells": gained,
+            "lost_cells": lost,
+            "gained_ha": gained * ha,
+            "lost_ha": lost * ha,
+            "baseline_ha": int(np.count_nonzero(base == lu.code)) * ha,
+            "policy_ha": int(np.count_nonzero(pol == lu.code)) * ha,
+        }
     return out
 
 
@@ -131,7 +141,9 @@ def change_grid(ls, policy: str, land_use: str | None, block: int):
         raise InputError(("block", f"must be one of {', '.join(map(str, BLOCKS))} (cells per block side)"))
     summary = change_summary(ls, policy)
     if land_use is None:
-        land_use = max(KEYS, key=lambda k: (summary[k]["gained_cells"] + summary[k]["lost_cells"], -KEYS.index(k)))
+        land_use = max(
+            KEYS, key=lambda k: (summary[k]["gained_cells"] + summary[k]["lost_cells"], -KEYS.index(k))
+        )
     elif land_use not in BY_KEY:
         raise InputError(("land_use", f"must be one of {', '.join(KEYS)} (got {land_use!r})"))
     code = BY_KEY[land_use].code
@@ -141,9 +153,14 @@ def change_grid(ls, policy: str, land_use: str | None, block: int):
     if block > 1:
         pr, pc = -rows % block, -cols % block
         padded = np.pad(net, ((0, pr), (0, pc)))
-        blocks = padded.reshape(padded.shape[0] // block, block, padded.shape[1] // block, block).sum(axis=(1, 3))
-        counts = np.pad(np.ones_like(net), ((0, pr), (0, pc))).reshape(blocks.shape[0], block, blocks.shape[1],
-                                                                        block).sum(axis=(1, 3))
+        blocks = padded.reshape(padded.shape[0] // block, block, padded.shape[1] // block, block).sum(
+            axis=(1, 3)
+        )
+        counts = (
+            np.pad(np.ones_like(net), ((0, pr), (0, pc)))
+            .reshape(blocks.shape[0], block, blocks.shape[1], block)
+            .sum(axis=(1, 3))
+        )
         pct = blocks / counts * 100.0
         net = np.repeat(np.repeat(pct, block, axis=0), block, axis=1)[:rows, :cols]
     else:
@@ -157,8 +174,13 @@ def landscape_map(ls, name: str, win: Window, land_use: str | None = None, block
     kind, scenario = layer_of(ls, name)
     if kind == "landuse":
         if land_use is not None or block != 1:
-            raise InputError([(f, "only a -changes map takes it") for f, v in (("land_use", land_use),
-                                                                              ("block", block != 1)) if v])
+            raise InputError(
+                [
+                    (f, "only a -changes map takes it")
+                    for f, v in (("land_use", land_use), ("block", block != 1))
+                    if v
+                ]
+            )
         return _png(_sample(ls, win, scenario_map(ls, scenario, highlight=False)))
     _, net, result, values = change_grid(ls, scenario, land_use, block)
     lut = {float(v): SCHEMES[CHANGE_SCHEME].rgb(c) for v, c in zip(values, result.class_of)}
@@ -173,12 +195,14 @@ def landscape_map(ls, name: str, win: Window, land_use: str | None = None, block
 
 # --- an indicator over Europe ---------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class Symbol:
     """A region on the indicator map: a member state (its outline filled) or a NUTS region (a
     disc at its location, EPSG:3035 metres)."""
+
     region: str
-    colour: str | None          # None: no value
+    colour: str | None  # None: no value
     x: float | None = None
     y: float | None = None
 
@@ -191,7 +215,7 @@ def _font(size: int):
 
 
 def _rgb(hex_colour: str) -> tuple[int, int, int]:
-    return tuple(int(hex_colour[i:i + 2], 16) for i in (1, 3, 5))
+    return tuple(int(hex_colour[i : i + 2], 16) for i in (1, 3, 5))
 
 
 def europe_map(symbols: list[Symbol], win: Window) -> bytes:
@@ -224,10 +248,20 @@ def europe_map(symbols: list[Symbol], win: Window) -> bytes:
             continue
         px, py = win.to_px(s.x, s.y, ss)
         r = 7 * ss
-        draw.ellipse([px - r, py - r, px + r, py + r], fill=_rgb(s.colour) if s.colour else (200, 200, 200),
-                     outline=(0, 0, 0), width=ss)
-        draw.text((px + r + 3 * ss, py - r), _ascii(s.region), fill=(0, 0, 0), font=font,
-                  stroke_width=ss, stroke_fill=(255, 255, 255))
+        draw.ellipse(
+            [px - r, py - r, px + r, py + r],
+            fill=_rgb(s.colour) if s.colour else (200, 200, 200),
+            outline=(0, 0, 0),
+            width=ss,
+        )
+        draw.text(
+            (px + r + 3 * ss, py - r),
+            _ascii(s.region),
+            fill=(0, 0, 0),
+            font=font,
+            stroke_width=ss,
+            stroke_fill=(255, 255, 255),
+        )
     small = img.resize((win.width, win.height), Image.LANCZOS)
     return _png(np.asarray(small))
 
@@ -239,5 +273,6 @@ def europe_window(bbox: str | None, width: int, height: int) -> Window:
 @lru_cache(maxsize=4096)
 def lonlat_to_laea(lon: float, lat: float) -> tuple[float, float]:
     from rasterio.warp import transform
+
     x, y = transform("EPSG:4326", "EPSG:3035", [lon], [lat])
     return float(x[0]), float(y[0])

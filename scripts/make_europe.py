@@ -8,6 +8,7 @@ keeps the file small (the map never shows the outlines finer than that).
 
     python scripts/make_europe.py path/to/countries-50m.json   # writes engine/data/europe.json
 """
+
 from __future__ import annotations
 
 import json
@@ -71,7 +72,7 @@ def simplify(points: np.ndarray, tol: float) -> np.ndarray:
         if b <= a + 1:
             continue
         seg = points[b] - points[a]
-        rel = points[a + 1:b] - points[a]
+        rel = points[a + 1 : b] - points[a]
         norm = np.hypot(*seg)
         d = np.abs(seg[0] * rel[:, 1] - seg[1] * rel[:, 0]) / norm if norm else np.hypot(rel[:, 0], rel[:, 1])
         i = int(np.argmax(d))
@@ -101,9 +102,13 @@ def main(path: str) -> None:
                     rings.append(km.astype(int).tolist())
         if rings:
             countries.append({"id": g.get("id"), "name": g["properties"]["name"], "rings": rings})
-    doc = {"_source": "Natural Earth 1:50m admin-0 countries (public domain) via world-atlas 2.0.2; "
-                      "made by scripts/make_europe.py", "crs": "EPSG:3035", "unit": "km",
-           "countries": sorted(countries, key=lambda c: c["name"])}
+    doc = {
+        "_source": "Natural Earth 1:50m admin-0 countries (public domain) via world-atlas 2.0.2; "
+        "made by scripts/make_europe.py",
+        "crs": "EPSG:3035",
+        "unit": "km",
+        "countries": sorted(countries, key=lambda c: c["name"]),
+    }
     OUT.write_text(json.dumps(doc, separators=(",", ":")) + "\n", encoding="utf-8")
     print(f"wrote {OUT}: {len(countries)} countries, {OUT.stat().st_size // 1024} KB")
 

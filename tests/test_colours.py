@@ -1,5 +1,6 @@
 """engine.colours: the schemes against ColorBrewer's published values, and every scale-division
 method of the report's section 5.3.7 against breaks worked out by hand."""
+
 import math
 
 import pytest
@@ -37,17 +38,31 @@ def edges(c):
 
 
 def close(a, b):
-    return all(x[0] == y[0] and (x[1] is None) == (y[1] is None) and (x[2] is None) == (y[2] is None)
-               and (x[1] is None or math.isclose(x[1], y[1], abs_tol=1e-9))
-               and (x[2] is None or math.isclose(x[2], y[2], abs_tol=1e-9)) for x, y in zip(a, b)) \
-        and len(a) == len(b)
+    return all(
+        x[0] == y[0]
+        and (x[1] is None) == (y[1] is None)
+        and (x[2] is None) == (y[2] is None)
+        and (x[1] is None or math.isclose(x[1], y[1], abs_tol=1e-9))
+        and (x[2] is None or math.isclose(x[2], y[2], abs_tol=1e-9))
+        for x, y in zip(a, b)
+    ) and len(a) == len(b)
 
 
 def test_equal_diverging_is_centred_and_cut_where_the_data_end():
     # M = max(4.5, 2) = 4.5; w = 2 M / 9 = 1; edges -4.5 .. 4.5 in steps of 1; data reach -4.5 .. 2
     c = classify([-4.5, -1, 0, 0.4, 0.5, 2], "equal", "PuOr9")
-    assert close(edges(c), [(0, -4.5, -3.5), (1, -3.5, -2.5), (2, -2.5, -1.5), (3, -1.5, -0.5),
-                            (4, -0.5, 0.5), (5, 0.5, 1.5), (6, 1.5, 2.5)])
+    assert close(
+        edges(c),
+        [
+            (0, -4.5, -3.5),
+            (1, -3.5, -2.5),
+            (2, -2.5, -1.5),
+            (3, -1.5, -0.5),
+            (4, -0.5, 0.5),
+            (5, 0.5, 1.5),
+            (6, 1.5, 2.5),
+        ],
+    )
     assert c.class_of == [0, 3, 4, 4, 5, 6]  # [lower, upper): 0.5 opens class 5
     assert c.centre == 0 and c.colour_of[2] == "#F7F7F7"
 
@@ -66,8 +81,10 @@ def test_one_signed_data_use_the_matching_half():
     # positive only, 0..10, 9 classes: w = 20/9; classes 4..8 (the "9 (5)"), the middle one cut at 0
     c = classify([0, 1, 5, 10], "equal", "PuOr9")
     w = 20 / 9
-    assert close(edges(c), [(4, 0, w / 2), (5, w / 2, 1.5 * w), (6, 1.5 * w, 2.5 * w), (7, 2.5 * w, 3.5 * w),
-                            (8, 3.5 * w, 10)])
+    assert close(
+        edges(c),
+        [(4, 0, w / 2), (5, w / 2, 1.5 * w), (6, 1.5 * w, 2.5 * w), (7, 2.5 * w, 3.5 * w), (8, 3.5 * w, 10)],
+    )
     # negative only with 11 classes: classes 0..5 (the "11 (6)")
     n = classify([-12, -3, -0.1], "equal", "PuOr11")
     assert [k.index for k in n.classes] == [0, 1, 2, 3, 4, 5] and n.classes[-1].upper == 0
@@ -91,8 +108,20 @@ def test_binary_scheme_splits_at_the_centre():
 def test_clamped_range_has_open_end_classes():
     # range -7..7, 9 colours: 7 inner classes of w = 14 / 7 = 2, and < -7, >= 7
     c = classify([-30, -7, -2, 0, 6.9, 7, 99], "clamped", "PuOr9", value_range=(-7, 7))
-    assert close(edges(c), [(0, None, -7), (1, -7, -5), (2, -5, -3), (3, -3, -1), (4, -1, 1), (5, 1, 3),
-                            (6, 3, 5), (7, 5, 7), (8, 7, None)])
+    assert close(
+        edges(c),
+        [
+            (0, None, -7),
+            (1, -7, -5),
+            (2, -5, -3),
+            (3, -3, -1),
+            (4, -1, 1),
+            (5, 1, 3),
+            (6, 3, 5),
+            (7, 5, 7),
+            (8, 7, None),
+        ],
+    )
     assert c.class_of == [0, 1, 3, 4, 7, 8, 8]
     assert c.classes[0].label == "< -7" and c.classes[-1].label == ">= 7"
 
@@ -111,7 +140,9 @@ def test_standard_deviations_around_the_mean():
     c = classify(data, "sd", "PuOr9")
     assert c.centre == 5
     by_index = {k.index: (k.lower, k.upper) for k in c.classes}
-    assert by_index[4] == (4, 6) and by_index[3] == (2, 4) and by_index[5] == (6, 8) and by_index[6] == (8, 10)
+    assert (
+        by_index[4] == (4, 6) and by_index[3] == (2, 4) and by_index[5] == (6, 8) and by_index[6] == (8, 10)
+    )
     assert c.class_of == [3, 4, 4, 4, 4, 4, 5, 6]
     # half an SD per class
     h = classify(data, "sd", "PuOr9", step=0.5)
@@ -134,8 +165,9 @@ def test_equal_classes_of_damage():
     # damage x^2 over 0..10 (one-signed): damage edges 0 + (i - 4.5) * 200/9; x = sqrt(edge)
     c = classify([0, 2, 5, 10], "damage", "PuOr9", function="x**2")
     w = 200 / 9
-    expect = [(4, 0, math.sqrt(w / 2))] + [(i, math.sqrt((i - 4.5) * w), math.sqrt((i - 3.5) * w))
-                                            for i in range(5, 9)]
+    expect = [(4, 0, math.sqrt(w / 2))] + [
+        (i, math.sqrt((i - 4.5) * w), math.sqrt((i - 3.5) * w)) for i in range(5, 9)
+    ]
     assert close(edges(c), expect)
     assert math.isclose(c.classes[-1].upper, 10)
     assert c.class_of == [4, 4, 5, 8]  # 5^2 = 25 is in damage class 5 (11.1 .. 33.3)
@@ -157,7 +189,13 @@ def test_manual_breaks_centre_on_the_class_holding_the_threshold():
     # finer classes near the threshold 1 (Fig. 39)
     c = classify([-5, 0.5, 0.95, 1.05, 3, 9], "manual", "PuOr9", breaks=[0, 0.9, 1.1, 2, 5], threshold=1)
     assert [(k.index, k.lower, k.upper) for k in c.classes] == [
-        (2, None, 0), (3, 0, 0.9), (4, 0.9, 1.1), (5, 1.1, 2), (6, 2, 5), (7, 5, None)]
+        (2, None, 0),
+        (3, 0, 0.9),
+        (4, 0.9, 1.1),
+        (5, 1.1, 2),
+        (6, 2, 5),
+        (7, 5, None),
+    ]
     assert c.class_of == [2, 3, 4, 4, 6, 7]
 
 
@@ -165,7 +203,12 @@ def test_manual_jump_goes_straight_to_the_extreme_class():
     # Fig. 40: exceeding the threshold 4 changes the class from the middle straight to the extreme
     c = classify([0.5, 2.5, 3.9, 4, 4.01, 40], "manual", "PuOr9", breaks=[1, 2, 3], threshold=4, jump=True)
     assert [(k.index, k.lower, k.upper) for k in c.classes] == [
-        (1, None, 1), (2, 1, 2), (3, 2, 3), (4, 3, 4), (8, 4, None)]
+        (1, None, 1),
+        (2, 1, 2),
+        (3, 2, 3),
+        (4, 3, 4),
+        (8, 4, None),
+    ]
     assert c.class_of == [1, 3, 4, 4, 8, 8]  # 4 itself has not exceeded it
     b = classify([-9, -1, 0, 3], "manual", "PuOr9", breaks=[0, 2], threshold=-1, jump=True, exceed="below")
     assert b.class_of == [0, 4, 5, 6]
@@ -192,22 +235,25 @@ def test_reverse_flips_the_colours_not_the_classes():
     assert a.class_of == b.class_of and a.colour_of == b.colour_of[::-1]
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"method": "clamped"}, "range"),
-    ({"method": "manual"}, "breaks"),
-    ({"method": "manual", "breaks": [2, 1]}, "breaks"),
-    ({"method": "manual", "breaks": [1, 5], "threshold": 3, "jump": True}, "breaks"),
-    ({"method": "equal", "jump": True}, "jump"),
-    ({"method": "damage"}, "function"),
-    ({"method": "damage", "function": "__import__('os')"}, "function"),
-    ({"method": "damage", "function": "x ** 2"}, "function"),  # not increasing over -1..3
-    ({"method": "sd", "centre": 1}, "centre"),
-    ({"method": "percentile", "step": 20}, "step"),
-    ({"method": "equal", "step": 2}, "step"),
-    ({"method": "equal", "value_range": (3, 1)}, "range"),
-    ({"method": "equal", "scheme_id": "viridis"}, "scheme"),
-    ({"method": "kmeans"}, "method"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"method": "clamped"}, "range"),
+        ({"method": "manual"}, "breaks"),
+        ({"method": "manual", "breaks": [2, 1]}, "breaks"),
+        ({"method": "manual", "breaks": [1, 5], "threshold": 3, "jump": True}, "breaks"),
+        ({"method": "equal", "jump": True}, "jump"),
+        ({"method": "damage"}, "function"),
+        ({"method": "damage", "function": "__import__('os')"}, "function"),
+        ({"method": "damage", "function": "x ** 2"}, "function"),  # not increasing over -1..3
+        ({"method": "sd", "centre": 1}, "centre"),
+        ({"method": "percentile", "step": 20}, "step"),
+        ({"method": "equal", "step": 2}, "step"),
+        ({"method": "equal", "value_range": (3, 1)}, "range"),
+        ({"method": "equal", "scheme_id": "viridis"}, "scheme"),
+        ({"method": "kmeans"}, "method"),
+    ],
+)
 def test_bad_parameters_name_the_field(kwargs, field):
     with pytest.raises(InputError) as e:
         classify([-1, 0, 3], **kwargs)
@@ -215,5 +261,11 @@ def test_bad_parameters_name_the_field(kwargs, field):
 
 
 def test_labels_are_short_and_plain():
-    assert [fmt(x) for x in (0, 0.30000000000000004, -4.4444444, 12345.678, 1e-5, 100)] == \
-        ["0", "0.3", "-4.444", "12346", "0.00001", "100"]
+    assert [fmt(x) for x in (0, 0.30000000000000004, -4.4444444, 12345.678, 1e-5, 100)] == [
+        "0",
+        "0.3",
+        "-4.444",
+        "12346",
+        "0.00001",
+        "100",
+    ]

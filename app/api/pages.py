@@ -3,6 +3,7 @@ Visualisation Matrix at /, the 3D Scene Dialogue at /scene, the thematic map at 
 
 Pages are revalidated on every load (ETag); their scripts and styles are addressed with their
 content hash (?v=...), so a browser keeps them until they change."""
+
 from __future__ import annotations
 
 import hashlib
@@ -19,8 +20,13 @@ from .common import etag_matches
 router = APIRouter(include_in_schema=False)
 
 PAGES = {"/": "matrix.html", "/scene": "scene.html", "/map": "map.html"}
-TYPES = {"css": "text/css; charset=utf-8", "js": "text/javascript; charset=utf-8", "svg": "image/svg+xml",
-         "html": "text/html; charset=utf-8", "png": "image/png"}
+TYPES = {
+    "css": "text/css; charset=utf-8",
+    "js": "text/javascript; charset=utf-8",
+    "svg": "image/svg+xml",
+    "html": "text/html; charset=utf-8",
+    "png": "image/png",
+}
 _ASSET = re.compile(r"^[a-z0-9_\-]+\.(css|js|svg|png)$")
 _REF = re.compile(r'(/static/([a-z0-9_\-]+\.(?:css|js|svg|png)))"')
 
@@ -52,6 +58,7 @@ def _answer(request: Request, data: bytes, media: str, cache_control: str) -> Re
 def _page_route(path: str, name: str):
     async def page(request: Request) -> Response:
         return _answer(request, _page(name), TYPES["html"], "no-cache")
+
     page.__name__ = f"page_{name.split('.')[0]}"
     router.add_api_route(path, page, methods=["GET"])
 
@@ -69,5 +76,9 @@ async def static(request: Request, name: str) -> Response:
     except (FileNotFoundError, IsADirectoryError):
         raise NotFoundError(f"asset {name!r}: no such file", "asset") from None
     versioned = request.query_params.get("v") == _digest(data)
-    return _answer(request, data, TYPES[name.rsplit(".", 1)[1]],
-                   "public, max-age=31536000, immutable" if versioned else "no-cache")
+    return _answer(
+        request,
+        data,
+        TYPES[name.rsplit(".", 1)[1]],
+        "public, max-age=31536000, immutable" if versioned else "no-cache",
+    )

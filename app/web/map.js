@@ -189,9 +189,9 @@
     map.append(node);
     st.comparators.push(c);
     placeComparators();
-    node.focus();
+    node.focus({ preventScroll: true });
   }
-  function remove(c) { c.node.remove(); st.comparators = st.comparators.filter(x => x !== c); map.focus(); }
+  function remove(c) { c.node.remove(); st.comparators = st.comparators.filter(x => x !== c); map.focus({ preventScroll: true }); }
   function clearComparators() { st.comparators.forEach(c => c.node.remove()); st.comparators = []; }
 
   function handle(area, label) {

@@ -71,8 +71,7 @@
       el("th", { class: "sticky", scope: "col" }, el("span", { class: "visually-hidden", text: "Dimension" })),
       el("th", { class: "sticky2", scope: "col", text: "Indicator" }),
       regs.map(r => el("th", { class: "col-head", scope: "col", "data-region": r.region, title: [r.name, r.country_name].filter(Boolean).join(", ") },
-        el("b", { text: r.region }), el("span", { text: r.name || r.country_name || "" }))),
-      el("th", { class: "order-head" }, el("label", { for: "order", class: "small muted" }, "Order "), orderSelect()));
+        el("b", { text: r.region }), el("span", { text: r.name || r.country_name || "" }))));
     const rows = [head];
     rows.push(el("tr", { class: "row-3d" },
       el("th", { class: "sticky", scope: "row" }, el("span", { class: "visually-hidden", text: "3D" })),
@@ -83,13 +82,12 @@
           return el("a", { class: "scene-square", href: `/scene?landscape=${encodeURIComponent(id)}${scenario ? "&scenario=" + encodeURIComponent(scenario) : ""}`,
                            "aria-label": `3D scene of ${r.region}${s.name ? " " + s.name : ""}${s.preset ? " (preset)" : " (" + id.slice(0, 8) + ")"}`,
                            title: `${r.region} ${s.name || ""}${s.preset ? " (preset)" : ""}` });
-        }))),
-      el("td")));
+        })))));
     for (const dim of doc.dimensions) {
       const inds = doc.indicators.filter(i => i.dimension === dim);
       if (!inds.length) {
         rows.push(el("tr", { class: "empty-dim" }, el("th", { class: "dim sticky", scope: "rowgroup", text: dim }),
-          el("td", { colspan: regs.length + 2, text: `No ${dim} indicators in this table: load one (Load table…).` })));
+          el("td", { colspan: regs.length + 1, text: `No ${dim} indicators in this table: load one (Load table…).` })));
         continue;
       }
       inds.forEach((ind, n) => {
@@ -116,7 +114,6 @@
           td.addEventListener("keydown", e => { if (e.key === "Enter" || e.key === " ") { e.preventDefault(); pin(td, ind, r, v, c); } });
           tr.append(td);
         }
-        tr.append(el("td"));
         rows.push(tr);
       });
     }
@@ -131,21 +128,6 @@
 
   function describe(v, ind) {
     return `${v.relative === null ? "new" : signed(v.relative, 3) + " %"}, ${num(v.policy)} ${ind.unit} (baseline ${num(v.baseline)})`;
-  }
-
-  function orderSelect() {
-    const sel = el("select", { id: "order", "aria-label": "Order the regions by",
-                               "data-help": "The country order selector: order the columns alphabetically, by year of EU entry, north to south or west to east (by centroid), by population or by area of the member state." },
-      el("option", { value: "alphabetical", text: "alphabetical" }), el("option", { value: "eu_entry", text: "year of EU entry" }),
-      el("option", { value: "north_south", text: "north \u2192 south" }), el("option", { value: "west_east", text: "west \u2192 east" }),
-      el("option", { value: "population", text: "population" }), el("option", { value: "area", text: "area" }));
-    sel.value = state.order;
-    sel.addEventListener("change", () => {
-      state.order = sel.value;
-      draw();
-      document.getElementById("order").focus();
-    });
-    return sel;
   }
 
   function show(ind, r, v, c) {
@@ -175,6 +157,7 @@
       el("div", { class: "small muted", text: `${ind.id} · ${got.res.method} classes · ${got.res.scheme}` }));
   }
 
+  $("order").addEventListener("change", () => { state.order = $("order").value; draw(); });
   $("scenario").addEventListener("change", colour);
   valueSelect.addEventListener("change", colour);
   $("builtin").addEventListener("click", () => { SIAT.setTable("builtin"); load().catch(fail); });

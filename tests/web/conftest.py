@@ -1,4 +1,5 @@
 """A real server and one real Chromium for the browser tests (and the viewer API's tests)."""
+
 import httpx
 import pytest
 

@@ -2,6 +2,7 @@
 error and no request leaving the service; the switches change the image; orbiting asks for new
 views; the matrix has one cell per indicator and region and reorders; the overlay opens and
 closes; the map zooms and pans by asking for other boxes. Screenshots go to artefacts/web/."""
+
 import io
 import re
 from urllib.parse import parse_qs, urlsplit
@@ -12,11 +13,13 @@ from PIL import Image
 
 from web_testing import DESKTOP, PHONE, watch
 
-CSV = ("region,indicator,name,dimension,unit,baseline,policy,scenario,threshold\n"
-       "DE14,SOC1,Unemployment rate of the region,Social,%,5.2,4.9,CAP209,6\n"
-       "RO024,SOC1,Unemployment rate of the region,Social,%,7.0,8.0,CAP209,6\n"
-       "MT00,ECO2,Gross value added in agriculture,Economy,M EUR,120,150,CAP209,\n"
-       "DE14,ENV7,Protected area,Environment,ha,500,520,CAP209,\n")
+CSV = (
+    "region,indicator,name,dimension,unit,baseline,policy,scenario,threshold\n"
+    "DE14,SOC1,Unemployment rate of the region,Social,%,5.2,4.9,CAP209,6\n"
+    "RO024,SOC1,Unemployment rate of the region,Social,%,7.0,8.0,CAP209,6\n"
+    "MT00,ECO2,Gross value added in agriculture,Economy,M EUR,120,150,CAP209,\n"
+    "DE14,ENV7,Protected area,Environment,ha,500,520,CAP209,\n"
+)
 
 
 def pixels(png: bytes) -> np.ndarray:
@@ -27,8 +30,19 @@ def view_loaded(w, timeout=90_000):
     """The view image shows a full render (not the low-resolution one)."""
     w.page.wait_for_function(
         "() => { const i = document.getElementById('view-img'); return i.complete && i.naturalWidth >= 512 "
-        "&& !document.getElementById('view-status').textContent.includes('rendering'); }", timeout=timeout)
+        "&& !document.getElementById('view-status').textContent.includes('rendering'); }",
+        timeout=timeout,
+    )
     return w.page.locator("#view-img").get_attribute("src")
+
+
+def view_with(w, fragment: str, min_width: int = 512) -> str:
+    """The view image's address once it holds `fragment` and its image has loaded."""
+    js = (
+        "f => { const i = document.getElementById('view-img'); const s = i.getAttribute('src') || ''; "
+        f"return s.includes(f) && i.complete && i.naturalWidth >= {min_width} && s; }}"
+    )
+    return w.page.wait_for_function(js, arg=fragment, timeout=90_000).json_value()
 
 
 def matrix_loaded(w):
@@ -36,8 +50,11 @@ def matrix_loaded(w):
 
 
 def map_loaded(w, timeout=60_000):
-    w.page.wait_for_function("() => { const i = document.getElementById('map-img'); "
-                             "return i.dataset.src && i.complete && i.naturalWidth > 0; }", timeout=timeout)
+    w.page.wait_for_function(
+        "() => { const i = document.getElementById('map-img'); "
+        "return i.dataset.src && i.complete && i.naturalWidth > 0; }",
+        timeout=timeout,
+    )
     return w.page.locator("#map-img").get_attribute("src")
 
 
@@ -48,8 +65,10 @@ def page(browser, web_server):
     w.page.close()
 
 
-@pytest.mark.parametrize("path, ready, name", [("/", matrix_loaded, "matrix"), ("/scene", view_loaded, "scene"),
-                                               ("/map", map_loaded, "map")])
+@pytest.mark.parametrize(
+    "path, ready, name",
+    [("/", matrix_loaded, "matrix"), ("/scene", view_loaded, "scene"), ("/map", map_loaded, "map")],
+)
 @pytest.mark.parametrize("viewport, size", [(DESKTOP, "1280x800"), (PHONE, "phone")])
 def test_page_loads_clean_and_offline(browser, web_server, path, ready, name, viewport, size):
     w = watch(browser.context, web_server.url, viewport)
@@ -73,7 +92,11 @@ def test_matrix_has_one_cell_per_indicator_and_region_and_reorders(page, web_ser
     doc = api.get("/api/v1/indicators").json()
     cells = page.page.locator("td.cell")
     assert cells.count() == len(doc["indicators"]) * len(doc["regions"])
-    pairs = set(page.page.eval_on_selector_all("td.cell", "els => els.map(e => e.dataset.indicator + '|' + e.dataset.region)"))
+    pairs = set(
+        page.page.eval_on_selector_all(
+            "td.cell", "els => els.map(e => e.dataset.indicator + '|' + e.dataset.region)"
+        )
+    )
     assert pairs == {f"{i['id']}|{r['region']}" for i in doc["indicators"] for r in doc["regions"]}
     heads = lambda: page.page.eval_on_selector_all("th.col-head", "els => els.map(e => e.dataset.region)")  # noqa: E731
     assert heads() == sorted(r["region"] for r in doc["regions"])  # alphabetical: DE, MT, RO, SE
@@ -96,8 +119,11 @@ def test_matrix_cell_inspector_ramp_and_keyboard(page, web_server, api):
     matrix_loaded(page)
     cell = page.page.locator("td.cell[data-indicator='LU5'][data-region='DE14']")
     colour = cell.evaluate("e => getComputedStyle(e).backgroundColor")
-    value = next(v for v in api.get("/api/v1/indicators").json()["values"]
-                 if v["indicator"] == "LU5" and v["region"] == "DE14" and v["scenario"] == "CAP209")
+    value = next(
+        v
+        for v in api.get("/api/v1/indicators").json()["values"]
+        if v["indicator"] == "LU5" and v["region"] == "DE14" and v["scenario"] == "CAP209"
+    )
     cell.hover()
     text = page.page.locator("#inspector").inner_text()
     assert "LU5" in text and f"{value['policy']:.3g}"[:4] in text.replace(",", "")
@@ -150,22 +176,16 @@ def test_scene_switches_change_the_image(page, web_server):
     shot = lambda: pixels(page.page.locator("#view-img").screenshot())  # noqa: E731
     realistic = shot()
     page.page.click("#style-switch")
-    schematic_url = page.page.wait_for_function(
-        "() => { const i = document.getElementById('view-img'); return i.getAttribute('src').includes('style=schematic') "
-        "&& i.complete && i.naturalWidth >= 512 && i.getAttribute('src'); }", timeout=90_000).json_value()
+    schematic_url = view_with(page, "style=schematic")
     assert "/views/baseline.jpg" in schematic_url
     assert any("style=schematic" in u and "/views/baseline.jpg" in u for u in page.views())
     schematic = shot()
     assert np.abs(schematic - realistic).mean() > 10
     page.page.click("#case-switch")
-    policy_url = page.page.wait_for_function(
-        "() => { const i = document.getElementById('view-img'); return i.getAttribute('src').includes('/views/CAP209.jpg') "
-        "&& i.complete && i.naturalWidth >= 512 && i.getAttribute('src'); }", timeout=90_000).json_value()
+    policy_url = view_with(page, "/views/CAP209.jpg")
     assert "style=schematic" in policy_url
     page.page.check("#highlight")
-    page.page.wait_for_function(
-        "() => { const i = document.getElementById('view-img'); return i.getAttribute('src').includes('highlight=true') "
-        "&& i.complete; }", timeout=90_000)
+    view_with(page, "highlight=true")
     highlighted = shot()
     assert np.abs(highlighted - schematic).max() > 50  # the changed cells in dark blue
     assert page.page.locator("#case-switch").get_attribute("aria-checked") == "true"
@@ -196,16 +216,15 @@ def test_orbiting_requests_new_views(page, web_server):
     # scroll zooms: a distance is asked for
     page.page.mouse.move(x, y)
     page.page.mouse.wheel(0, -400)
-    zoomed = page.page.wait_for_function(
-        "() => { const i = document.getElementById('view-img'); return i.getAttribute('src').includes('distance=') "
-        "&& i.naturalWidth >= 512 && i.complete && i.getAttribute('src'); }", timeout=90_000).json_value()
+    zoomed = view_with(page, "distance=")
     assert float(parse_qs(urlsplit(zoomed).query)["distance"][0]) > 0
     # the keyboard orbits too
     page.page.focus("#view")
     page.page.keyboard.press("0")
     page.page.keyboard.press("ArrowRight")
-    page.page.wait_for_function("() => document.getElementById('view-img').getAttribute('src').includes('yaw=345')",
-                                timeout=90_000)
+    page.page.wait_for_function(
+        "() => document.getElementById('view-img').getAttribute('src').includes('yaw=345')", timeout=90_000
+    )
     page.clean()
 
 
@@ -237,8 +256,10 @@ def test_overlay_opens_and_closes(page, web_server, path):
     page.page.click("#help")
     assert overlay.is_visible()
     notes = overlay.locator(".note")
-    helped = page.page.evaluate("() => [...document.querySelectorAll('[data-help]')].filter(e => { "
-                                "const r = e.getBoundingClientRect(); return r.width && r.height; }).length")
+    helped = page.page.evaluate(
+        "() => [...document.querySelectorAll('[data-help]')].filter(e => { "
+        "const r = e.getBoundingClientRect(); return r.width && r.height; }).length"
+    )
     assert notes.count() == helped >= 4
     bg = overlay.evaluate("e => getComputedStyle(e).backgroundColor")
     assert re.fullmatch(r"rgba\(255, 255, 255, 0\.\d+\)", bg), bg  # semi-transparent white
@@ -273,7 +294,9 @@ def test_map_zooms_and_pans_with_new_boxes_from_the_service(page, web_server):
     panned = map_loaded(page)
     box2 = [float(v) for v in parse_qs(urlsplit(panned).query)["bbox"][0].split(",")]
     mpp = (box1[2] - box1[0]) / m["width"]
-    assert box2[0] == pytest.approx(box1[0] - 100 * mpp, abs=2 * mpp)  # dragged 100 px east: the box went west
+    assert box2[0] == pytest.approx(
+        box1[0] - 100 * mpp, abs=2 * mpp
+    )  # dragged 100 px east: the box went west
     assert box2[1] == pytest.approx(box1[1] - 50 * mpp, abs=2 * mpp)
     page.clean()
 
@@ -285,7 +308,9 @@ def test_landscape_map_layers_and_the_spatial_comparator(page, web_server):
     shot = lambda: pixels(page.page.locator("#map").screenshot())  # noqa: E731
     land_use = shot()
     page.page.select_option("#layer", "CAP209-changes")
-    page.page.wait_for_function("() => (document.getElementById('map-img').dataset.src || '').includes('CAP209-changes')")
+    page.page.wait_for_function(
+        "() => (document.getElementById('map-img').dataset.src || '').includes('CAP209-changes')"
+    )
     map_loaded(page)
     assert np.abs(shot() - land_use).mean() > 10
     assert page.page.locator("#legend img").get_attribute("src").startswith("/api/v1/legends/BrBG9.svg")
@@ -302,8 +327,10 @@ def test_landscape_map_layers_and_the_spatial_comparator(page, web_server):
     assert square.count() == 1
     label = square.inner_text()
     ha = float(re.search(r"([\d.,]+) ha", label).group(1).replace(",", ""))
-    box = page.page.evaluate("() => { const i = document.getElementById('map-img'); "
-                             "return new URLSearchParams(i.dataset.src.split('?')[1]).get('bbox'); }")
+    box = page.page.evaluate(
+        "() => { const i = document.getElementById('map-img'); "
+        "return new URLSearchParams(i.dataset.src.split('?')[1]).get('bbox'); }"
+    )
     x0, _, x1, _ = (float(v) for v in box.split(","))
     side_px = square.evaluate("e => e.getBoundingClientRect().width")
     metres_per_px = (x1 - x0) / mb["width"]

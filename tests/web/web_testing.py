@@ -1,6 +1,7 @@
 """Debian's Chromium, driven by Playwright's Python package (which never downloads a browser
 here: it is pointed at /usr/bin/chromium), and a page wrapper that records what a test checks:
 console errors, uncaught exceptions and every request the page makes."""
+
 from __future__ import annotations
 
 import importlib.util
@@ -15,15 +16,25 @@ ROOT = Path(__file__).resolve().parents[2]
 CHROMIUM = os.environ.get("SIAT_CHROMIUM", "/usr/bin/chromium")
 #: Screenshots, kept as test artefacts (CI can archive the folder).
 ARTEFACTS = Path(os.environ.get("SIAT_TEST_ARTEFACTS", ROOT / "artefacts")) / "web"
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 DESKTOP = {"width": 1280, "height": 800}
 PHONE = {"width": 390, "height": 844}
 
 
 def load_server_class():
     """tests/service/servers.py's Server (a real uvicorn process), imported by path."""
-    spec = importlib.util.spec_from_file_location("siat_test_servers", ROOT / "tests" / "service" / "servers.py")
+    spec = importlib.util.spec_from_file_location(
+        "siat_test_servers", ROOT / "tests" / "service" / "servers.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.Server
@@ -38,11 +49,17 @@ class Browser:
 
     def __init__(self):
         from playwright.sync_api import sync_playwright
+
         self.profile = tempfile.mkdtemp(prefix="siat-chromium-")
         self._pw = sync_playwright().start()
         self.context = self._pw.chromium.launch_persistent_context(
-            self.profile, executable_path=CHROMIUM, headless=True, args=FLAGS, viewport=DESKTOP,
-            service_workers="block")
+            self.profile,
+            executable_path=CHROMIUM,
+            headless=True,
+            args=FLAGS,
+            viewport=DESKTOP,
+            service_workers="block",
+        )
 
     def close(self):
         self.context.close()
@@ -53,6 +70,7 @@ class Browser:
 @dataclass
 class Watched:
     """A page, and what it did."""
+
     page: object
     origin: str
     console_errors: list[str] = field(default_factory=list)
@@ -63,8 +81,12 @@ class Watched:
     def outside(self) -> list[str]:
         """Requests that left the service (anything but its origin and data: URLs)."""
         base = urlsplit(self.origin)
-        return [u for u in self.requests if not u.startswith("data:")
-                and (urlsplit(u).scheme, urlsplit(u).netloc) != (base.scheme, base.netloc)]
+        return [
+            u
+            for u in self.requests
+            if not u.startswith("data:")
+            and (urlsplit(u).scheme, urlsplit(u).netloc) != (base.scheme, base.netloc)
+        ]
 
     def views(self) -> list[str]:
         return [u for u in self.requests if "/views/" in u]
