@@ -558,12 +558,12 @@ def _function(text: str):
             and isinstance(node.value, (int, float))
             and not isinstance(node.value, bool)
         ):
-            value = float(node.value)
+            value = np.float64(node.value)  # numpy: 1 / 0 and 9 ** 9 ** 9 give inf, never raise
             return lambda x: value
         if isinstance(node, ast.Name) and node.id == "x":
             return lambda x: x
         if isinstance(node, ast.Name) and node.id in _CONSTS:
-            value = _CONSTS[node.id]
+            value = np.float64(_CONSTS[node.id])
             return lambda x: value
         if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
             op, left, right = _BINOPS[type(node.op)], build(node.left), build(node.right)

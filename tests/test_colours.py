@@ -246,6 +246,7 @@ def test_reverse_flips_the_colours_not_the_classes():
         ({"method": "damage"}, "function"),
         ({"method": "damage", "function": "__import__('os')"}, "function"),
         ({"method": "damage", "function": "x ** 2"}, "function"),  # not increasing over -1..3
+        ({"method": "damage", "function": "9 ** 9 ** 9 + 1 / 0"}, "function"),  # overflows: inf, refused
         ({"method": "sd", "centre": 1}, "centre"),
         ({"method": "percentile", "step": 20}, "step"),
         ({"method": "equal", "step": 2}, "step"),

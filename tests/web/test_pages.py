@@ -340,3 +340,16 @@ def test_landscape_map_layers_and_the_spatial_comparator(page, web_server):
     assert bigger == pytest.approx(side_px * 1.4, rel=0.05)  # it keeps its area at the new scale
     page.shot("map-landscape-comparator-1280x800")
     page.clean()
+
+
+def test_map_data_area_switches_between_absolute_and_relative_numbers(page, web_server):
+    page.page.goto(web_server.url + "/map?indicator=LU2&scenario=CAP209")
+    map_loaded(page)
+    page.page.wait_for_selector("#data button.value")
+    head = page.page.locator("#data thead th").nth(2)
+    assert head.inner_text() == "relative change"
+    assert page.page.locator("#data button.value").first.inner_text().endswith("%")
+    page.page.locator("#data button.value").first.click()
+    assert head.inner_text() == "policy value"
+    assert page.page.locator("#data button.value").first.inner_text().endswith("% of landscape")
+    page.clean()
