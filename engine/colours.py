@@ -272,6 +272,12 @@ def classify(
     out = Classification(palette.id, method, 0.0, [], [], colours, None, params, palette.credit)
     if method == "manual":
         return _manual(out, k, v, data, breaks, centre, threshold, jump, exceed)
+    if data.size == 0 and (value_range is None or method in ("sd", "percentile")):
+        # nothing to divide (every value missing): no classes, no colours; not an error, so a
+        # matrix row or map without values for a scenario still draws
+        out.centre = _tidy(float(centre if centre is not None else threshold if threshold is not None else 0.0))
+        out.class_of = [None] * len(v)
+        return out
 
     lo = float(data.min()) if data.size else None
     hi = float(data.max()) if data.size else None
@@ -313,6 +319,8 @@ def classify(
     index = _class_index(scored, edges)
     shown = edges if f is None else _inverse(f, edges, lo, hi)
     ends = _class_index(np.array([lo, hi]) if f is None else f(np.array([lo, hi])), edges)
+    if ends[1] > ends[0] and shown[ends[1]] == hi and not np.any((index == ends[1]) & ~np.isnan(v)):
+        ends[1] -= 1  # the range ends on an edge and no value lies beyond it: the class below closes it
     for i in range(int(ends[0]), int(ends[1]) + 1):
         lower, upper = _finite(shown[i]), _finite(shown[i + 1])
         if method in ("equal", "clamped", "damage"):  # one-signed data: cut off at the centre
@@ -465,8 +473,6 @@ def _check(
             )
         if value_range is not None:
             problems.append(("range", f"{method} takes its classes from the values: leave range out"))
-        if not has_data:
-            problems.append(("values", f"{method} needs at least one number"))
     if step is not None:
         if method not in ("sd", "percentile"):
             problems.append(
@@ -511,8 +517,6 @@ def _check(
             )
     elif function is not None:
         problems.append(("function", "only damage takes a function"))
-    if method in ("equal", "damage") and not has_data and value_range is None:
-        problems.append(("values", "at least one number (or a range)"))
     if problems:
         raise InputError(problems)
 

@@ -94,8 +94,12 @@ def division_from_query(query: Mapping[str, str]) -> Division:
         ) from None
 
 
-def legend_url(result, units: str | None = None, title: str | None = None, fmt: str = "svg") -> str:
+def legend_url(result, units: str | None = None, title: str | None = None, fmt: str = "svg") -> str | None:
+    """The legend of a classification's classes; None when there are none (every value missing)."""
     from urllib.parse import urlencode
+
+    if not result.classes:
+        return None
 
     edges = [result.classes[0].lower, *[c.upper for c in result.classes]]
     query = {

@@ -248,7 +248,9 @@
       st.meta = meta;
       $("error").hidden = true;
       $("map-title").textContent = `${meta.indicator.id} ${meta.indicator.name}, ${meta.scenario}`;
-      $("legend").replaceChildren(el("img", { src: meta.legend, width: 260, alt: `Legend: ${meta.classification.classes.map(c => c.label).join("; ")}` }));
+      $("legend").replaceChildren(meta.legend
+        ? el("img", { src: meta.legend, width: 260, alt: `Legend: ${meta.classification.classes.map(c => c.label).join("; ")}` })
+        : el("p", { class: "muted small", text: "No values for this scenario." }));
       dataIndicator();
       syncUrl();
       refresh();

@@ -30,6 +30,13 @@
     const keep = sel.value || SIAT.params().get("scenario");
     sel.replaceChildren(...doc.scenarios.map(s => el("option", { value: s, text: s })));
     if (keep && doc.scenarios.includes(keep)) sel.value = keep;
+    else {  // an uploaded table: open on the scenario most of its own values have
+      const uploaded = new Set(doc.indicators.filter(i => i.source === "upload").map(i => i.id));
+      const counts = {};
+      doc.values.filter(v => uploaded.has(v.indicator)).forEach(v => { counts[v.scenario] = (counts[v.scenario] || 0) + 1; });
+      const best = Object.keys(counts).sort((a, b) => counts[b] - counts[a] || (a < b ? -1 : 1))[0];
+      if (best) sel.value = best;
+    }
     await colour();
   }
 
@@ -151,6 +158,7 @@
     const box = $("ramp");
     if (!got) { box.replaceChildren(el("p", { class: "muted small", text: "No classes." })); return; }
     const src = got.res.legend.svg;
+    if (!src) { box.replaceChildren(el("p", { class: "muted small", text: `${ind.id} has no values for this scenario.` })); return; }
     const img = box.querySelector("img");
     if (img && img.getAttribute("src") === src) return;
     box.replaceChildren(el("img", { src, alt: `Colour ramp of ${ind.id}: ${got.res.classes.map(c => c.label).join("; ")}`, width: 260 }),
@@ -170,6 +178,7 @@
       const res = await api("/api/v1/indicators", { method: "POST", headers: { "content-type": json ? "application/json" : "text/csv" }, body: text });
       SIAT.setTable(res.id);
       $("error").hidden = true;
+      $("scenario").replaceChildren();  // open on the new table's own scenario
       await load();
     } catch (err) {
       SIAT.showError($("error"), err, `${file.name} was not loaded`);

@@ -195,12 +195,12 @@ const SIAT = (() => {
     if (!ind) { box.replaceChildren(el("p", { class: "muted", text: "Point at a coloured field to see its numbers." })); return; }
     const unit = ind.unit || "";
     const rel = v ? v.relative : null;
-    box.replaceChildren(
+    box.replaceChildren(...[
       el("div", {}, el("span", { class: "swatch", style: { background: colour || "transparent" } }), " ",
         el("strong", { text: `${ind.id}` }), " ", el("span", { class: "unit-badge", title: "unit", text: unit || "no unit" })),
       el("div", { class: "small", text: ind.name }),
       el("div", { class: "small muted", text: `${region ? region.region + (region.name ? " " + region.name : "") : ""}${v ? " \u00b7 " + v.scenario : ""}` }),
-      v ? el("div", { class: "big", text: rel === null ? "new" : `${signed(rel, 3)} %` }) : el("div", { class: "big muted", text: "no value" }),
+      v ? el("div", { class: "big", text: rel === null ? "new" : `${signed(rel, 3)} %` }) : el("div", { class: "big muted", text: "no value for this scenario" }),
       v ? el("dl", {},
         el("dt", { text: "relative change" }), el("dd", { text: rel === null ? "from 0 (baseline is 0)" : `${signed(rel)} % (2025 with vs without the scenario)` }),
         el("dt", { text: "absolute value" }), el("dd", { text: `${num(v.policy)} ${unit}` }),
@@ -208,7 +208,7 @@ const SIAT = (() => {
         el("dt", { text: "change" }), el("dd", { text: `${signed(v.change)} ${unit}` }),
         ind.threshold !== null && ind.threshold !== undefined ? [el("dt", { text: "threshold" }), el("dd", { text: `${num(ind.threshold)} ${unit}${v.policy > ind.threshold ? " (exceeded)" : ""}` })] : null,
         v.fact_sheet ? [el("dt", { text: "fact sheet" }), el("dd", {}, el("a", { href: v.fact_sheet, target: "_blank", rel: "noopener", text: "open" }))] : null,
-      ) : null);
+      ) : null].filter(Boolean));
   }
 
   // --- explanatory overlay (6.5): a white layer with a note beside every interactive element --

@@ -350,3 +350,13 @@ def test_indicator_map_colours_member_states_and_regions_as_classify_does(api):
         "/api/v1/indicator-maps/ECO2.png", params={**q, "bbox": "4000000,2800000,4600000,3400000"}
     )
     assert zoomed.status_code == 200 and not np.array_equal(png(zoomed.content), img)
+
+
+def test_classify_with_every_value_missing_draws_nothing_rather_than_failing(api):
+    for method in ("equal", "sd", "percentile"):
+        r = api.post("/api/v1/classify", json={"values": [None, None], "method": method})
+        assert r.status_code == 200, r.text
+        assert r.json()["classes"] == [] and r.json()["class_of"] == [None, None]
+        assert r.json()["legend"] == {"svg": None, "png": None}
+    r = api.post("/api/v1/classify", json={"values": [None], "method": "clamped", "range": [-1, 1]})
+    assert [c["class"] for c in r.json()["classes"]] == [1, 2, 3, 4, 5, 6, 7]  # the range's classes
