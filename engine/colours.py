@@ -275,7 +275,9 @@ def classify(
     if data.size == 0 and (value_range is None or method in ("sd", "percentile")):
         # nothing to divide (every value missing): no classes, no colours; not an error, so a
         # matrix row or map without values for a scenario still draws
-        out.centre = _tidy(float(centre if centre is not None else threshold if threshold is not None else 0.0))
+        out.centre = _tidy(
+            float(centre if centre is not None else threshold if threshold is not None else 0.0)
+        )
         out.class_of = [None] * len(v)
         return out
 
@@ -303,10 +305,10 @@ def classify(
         if method == "clamped":
             r_lo, r_hi = (float(x) for x in value_range)
             m = max(z - r_lo, r_hi - z, 0.0)
-            edges = _centred(z, 2 * m / (k - 2), k, open_ends=True)
+            edges = _centred(z, m * (2 / (k - 2)), k, open_ends=True)  # m * (2 / ...): no overflow near 1e308
         else:
             m = max(tz - t_lo, t_hi - tz, 0.0)
-            edges = _centred(tz, 2 * m / k, k, open_ends=False)
+            edges = _centred(tz, m * (2 / k), k, open_ends=False)
     out.centre = _tidy(z)
     flat = lo is None or (lo == hi if method in ("sd", "percentile") else m == 0)
     if flat:
@@ -642,9 +644,12 @@ def _inverse(f, targets: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 
 def fmt(x: float) -> str:
-    """A class edge for people: four significant digits, no exponent, no trailing zeros."""
+    """A class edge for people: four significant digits, no trailing zeros, an exponent only
+    beyond 1e9 or below 1e-6."""
     if x == 0:
         return "0"
+    if not 1e-6 <= abs(x) < 1e9:
+        return f"{x:.4g}"
     digits = max(0, 3 - int(math.floor(math.log10(abs(x)))))
     text = f"{x:.{min(digits, 8)}f}"
     if "." in text:

@@ -262,11 +262,12 @@ def test_bad_parameters_name_the_field(kwargs, field):
 
 
 def test_labels_are_short_and_plain():
-    assert [fmt(x) for x in (0, 0.30000000000000004, -4.4444444, 12345.678, 1e-5, 100)] == [
+    assert [fmt(x) for x in (0, 0.30000000000000004, -4.4444444, 12345.678, 1e-5, 100, -2.5e12)] == [
         "0",
         "0.3",
         "-4.444",
         "12346",
         "0.00001",
         "100",
+        "-2.5e+12",
     ]
