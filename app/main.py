@@ -15,7 +15,7 @@ from a2wsgi import WSGIMiddleware
 from fastapi import FastAPI
 
 from . import errors
-from .api import landscapes, ops, wpvs
+from .api import landscapes, ops, viewer, wpvs
 from .api.front import CacheFront
 from .logs import configure
 from .metrics import Metrics
@@ -58,6 +58,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(landscapes.router)
     app.include_router(wpvs.router)
     app.include_router(ops.router)
+    app.include_router(viewer.router)  # schemes, classify, legends, indicators, maps, the pages
     errors.add_handlers(app)
     # the last added is the outermost: a request meets RequestContext first
     app.add_middleware(SoapRoute, soap=app.state.soap)
