@@ -69,11 +69,16 @@ def p50(fn, runs: int) -> float:
     return statistics.median(samples) * 1e3
 
 
+WRK_MISSING = "benchmarks/service.py: wrk not found: install Debian's wrk (apt-get install wrk)"
+
+
 def wrk(url: str, seconds: int = 5) -> float:
-    if not shutil.which("wrk"):
-        return float("nan")
-    out = subprocess.run(["wrk", "-t2", "-c16", f"-d{seconds}s", url], capture_output=True, text=True).stdout
-    return float(re.search(r"Requests/sec:\s+([\d.]+)", out).group(1))
+    """Requests per second that wrk measured; its own message where it measured nothing."""
+    r = subprocess.run(["wrk", "-t2", "-c16", f"-d{seconds}s", url], capture_output=True, text=True)
+    found = re.search(r"Requests/sec:\s+([\d.]+)", r.stdout)
+    if r.returncode != 0 or not found:
+        raise SystemExit(f"benchmarks/service.py: wrk {url} failed ({r.returncode}): {r.stderr or r.stdout}")
+    return float(found.group(1))
 
 
 SOAP = """<?xml version="1.0" encoding="utf-8"?><SOAP-ENV:Envelope xmlns:SOAP-ENV="http://schemas.xmlsoap.org/soap/envelope/">
@@ -83,6 +88,8 @@ SOAP = """<?xml version="1.0" encoding="utf-8"?><SOAP-ENV:Envelope xmlns:SOAP-EN
 
 
 def main() -> None:
+    if not shutil.which("wrk"):  # checked first: the requests/s and the peer's ratio need it
+        raise SystemExit(WRK_MISSING)
     tmp = tempfile.mkdtemp(prefix="siat-bench-")
     # cold start: a fresh process on an empty cache, to the first view's bytes; the median of
     # a few, since one start on a shared 2-core VM varies by +-0.3 s (disk cache, neighbours)

@@ -7,10 +7,16 @@ cd "$(dirname "$0")/.."
 need=()
 have_pkg() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
 extras="${1:-}"
-# EGL and OpenGL (glvnd's libEGL.so.1, libOpenGL.so.0) + Mesa's llvmpipe for headless OpenGL; libgomp1 for numba's threading layer; the tests
-# also start real redis-server processes (the shared cache across replicas).
+# EGL and OpenGL (glvnd's libEGL.so.1, libOpenGL.so.0) + Mesa's llvmpipe for headless OpenGL;
+# libgomp1 for numba's threading layer.
 pkgs=(libegl1 libopengl0 libgl1-mesa-dri libgomp1 ca-certificates)
-[ "$extras" = "test" ] && pkgs+=(redis-server)
+# test: real redis-server and PostgreSQL processes (the shared cache; the durable spec store),
+# debootstrap for the fresh-machine test, podman/buildah to build and mount the image.
+# bench: wrk, the load generator of benchmarks/service.py.
+case "$extras" in
+  test) pkgs+=(redis-server postgresql debootstrap podman buildah) ;;
+  bench) pkgs+=(wrk) ;;
+esac
 for p in "${pkgs[@]}"; do have_pkg "$p" || need+=("$p"); done
 PY=""
 for c in python3.11 python3; do
@@ -38,6 +44,8 @@ stamp=".venv/.installed${extras:+-$extras}"
 if [ ! -x .venv/bin/python ]; then "$PY" -m venv .venv; fi
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   .venv/bin/python -m pip install -q --upgrade pip
-  .venv/bin/python -m pip install -q -e ".${extras:+[$extras]}"
+  # setuptools says an editable install of a flat layout (engine/, app/ at the top) may import
+  # folders of the working directory of the same name: that is the point here; quiet otherwise.
+  PYTHONWARNINGS="ignore:Editable installation." .venv/bin/python -m pip install -q -e ".${extras:+[$extras]}"
   touch "$stamp"
 fi
