@@ -22,13 +22,14 @@ PY=""
 for c in python3.11 python3; do
   if command -v "$c" >/dev/null && "$c" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then PY=$(command -v "$c"); break; fi
 done
-if [ -z "$PY" ]; then need+=(python3 python3-venv python3-dev); fi
+if [ -z "$PY" ]; then need+=(python3 python3-venv); fi  # every dependency ships wheels: no -dev, no compiler
 if [ -n "$PY" ] && ! "$PY" -c 'import venv, ensurepip' 2>/dev/null; then need+=(python3-venv); fi
 if [ ${#need[@]} -gt 0 ] && command -v apt-get >/dev/null; then
   SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
   echo "bootstrap: installing ${need[*]}" >&2
   $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need[@]}" >/dev/null
+  # DEBCONF_NOWARNINGS: a minimal install (no apt-utils) would say it delays package configuration
+  $SUDO env DEBIAN_FRONTEND=noninteractive DEBCONF_NOWARNINGS=yes apt-get install -y -qq "${need[@]}" >/dev/null
 fi
 if [ -z "$PY" ]; then
   for c in python3.11 python3; do
