@@ -3,22 +3,30 @@
 #   docker build -f docker/Dockerfile -t siat-landscapes .
 # Run: docker compose -f docker/compose.yaml up (README.md, "Operations").
 
+# BASE: a Debian 12 image with CPython 3.11 (spyne 2.14 imports on 3.11 only) and its venv
+# module as `python3`: python:3.11-slim (Python in /usr/local/bin), or Debian's own python3 and
+# python3-venv on debian:bookworm-slim (/usr/bin; the image test builds on such a base). Both
+# stages use the same one, so the virtualenv's link to its interpreter holds in the runtime.
+ARG BASE=python:3.11-slim
+
 # --- build: the project and its dependencies into a virtualenv (all of them ship wheels for
-# CPython 3.11 on Linux, so no compiler is needed; the stage keeps pip and its caches out).
-FROM python:3.11-slim AS build
-ENV PIP_NO_CACHE_DIR=1 PIP_DISABLE_PIP_VERSION_CHECK=1
-RUN python -m venv /opt/venv
+# CPython 3.11 on Linux, so no compiler is needed). pip's cache is a build cache mount, kept
+# between builds and out of every layer; only /opt/venv goes on to the runtime stage.
+FROM ${BASE} AS build
+ENV PIP_DISABLE_PIP_VERSION_CHECK=1
+RUN python3 -m venv /opt/venv
 WORKDIR /src
 COPY pyproject.toml README.md ./
 COPY engine engine
 COPY app app
-RUN /opt/venv/bin/pip install --no-compile . \
+RUN --mount=type=cache,target=/root/.cache/pip \
+    /opt/venv/bin/pip install --no-compile . \
  && /opt/venv/bin/python -m compileall -q /opt/venv/lib
 
-# --- runtime: python:3.11-slim (spyne 2.14 imports on 3.11 only), glvnd's EGL and OpenGL, Mesa's llvmpipe
-# driver for headless OpenGL on the CPU (on an NVIDIA GPU the container toolkit adds its own
-# EGL: docker/compose.gpu.yaml), libgomp1 for numba's threading layer.
-FROM python:3.11-slim
+# --- runtime: glvnd's EGL and OpenGL, Mesa's llvmpipe driver for headless OpenGL on the CPU (on
+# an NVIDIA GPU the container toolkit adds its own EGL: docker/compose.gpu.yaml), libgomp1 for
+# numba's threading layer.
+FROM ${BASE}
 # Debian's security updates keep moving these within bookworm; pinning exact versions would
 # break the build at each one, so they are taken at their current bookworm version.
 # hadolint ignore=DL3008

@@ -51,8 +51,12 @@ def test_entrypoint_passes_shellcheck():
 
 def test_dockerfile_runtime():
     text = (DOCKER / "Dockerfile").read_text()
+    # multi-stage, both on BASE, which is what users pull unless told otherwise
+    assert re.search(r"^ARG BASE=python:3\.11-slim$", text, re.M)
     stages = re.findall(r"^FROM (\S+)", text, re.M)
-    assert len(stages) == 2 and all(s.startswith("python:3.11-slim") for s in stages)  # multi-stage
+    assert stages == ["${BASE}", "${BASE}"]
+    # the two bases keep Python in different places: the Dockerfile names neither
+    assert "/usr/local/bin/python" not in text and "/usr/bin/python" not in text
     # the same system packages as scripts/bootstrap.sh (EGL, Mesa's llvmpipe, numba's libgomp)
     boot = re.search(r"^pkgs=\(([^)]+)\)", (ROOT / "scripts/bootstrap.sh").read_text(), re.M).group(1).split()
     installed = re.search(r"apt-get install -y --no-install-recommends ([^\\\n]+)", text).group(1).split()
