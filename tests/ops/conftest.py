@@ -1,15 +1,22 @@
-"""Fixtures of the ops tests: a real redis-server of our own on a free loopback port.
+"""Fixtures of the ops tests: a real redis-server of our own on a free loopback port; a fresh
+Debian 12 root (debootstrap) shared by the fresh-machine and image tests.
 
-CI (.ci/run) installs Debian's redis-server; where it is missing, these tests skip, except
-under CI=true, where that is a broken install step and fails.
+CI (.ci/run) installs Debian's redis-server and debootstrap; where one is missing, these tests
+skip, except under CI=true, where that is a broken install step and fails. Where debootstrap
+cannot run at all (not root, no network to the Debian mirror) they skip, saying why.
 """
 from __future__ import annotations
 
 import os
+import time
 
 import pytest
 
+import debian_root
 from ops_testing import REDIS_SERVER, Redis
+
+#: (test, phase, seconds) of the slow tests, printed at the end of the run
+TIMINGS: list[tuple[str, str, float]] = []
 
 
 @pytest.fixture
@@ -22,3 +29,30 @@ def redis(tmp_path):
     server = Redis(tmp_path / "redis").start()
     yield server
     server.stop()
+
+
+@pytest.fixture(scope="session")
+def debian_tarball():
+    """A pristine debootstrap --variant=minbase bookworm root, as a tarball (cached)."""
+    reason, missing_tool = debian_root.why_not()
+    if reason:
+        if missing_tool and os.environ.get("CI") == "true":
+            pytest.fail(reason)
+        pytest.skip(reason)
+    t = time.monotonic()
+    tarball = debian_root.pristine_tarball()
+    TIMINGS.append(("debian_tarball", "debootstrap (or the cached tarball)", time.monotonic() - t))
+    return tarball
+
+
+@pytest.fixture
+def timing(request):
+    """timing(phase, seconds): reported in the run's summary (the fresh-machine and image tests)."""
+    return lambda phase, seconds: TIMINGS.append((request.node.name, phase, seconds))
+
+
+def pytest_terminal_summary(terminalreporter):
+    if TIMINGS:
+        terminalreporter.section("ops timings")
+        for test, phase, seconds in TIMINGS:
+            terminalreporter.write_line(f"{test}: {phase}: {seconds:.1f} s")

@@ -164,6 +164,25 @@ def decodes(data: bytes, size: tuple[int, int] | None = None) -> bool:
     return size is None or img.size == size
 
 
+def a_view(data: bytes, fmt: str, size: tuple[int, int]) -> str | None:
+    """None if the bytes are a whole `fmt` image of `size` showing something (a landscape, not
+    one flat colour or a blank frame); else what is wrong with them."""
+    from PIL import ImageStat
+    try:
+        img = Image.open(io.BytesIO(data))
+        img.load()
+    except Exception as e:  # noqa: BLE001 - any decoder failure means: not an image
+        return f"not an image: {e}"
+    if (img.format, img.size) != (fmt, size):
+        return f"{img.format} {img.size}, not {fmt} {size}"
+    grey = img.convert("L")
+    spread = ImageStat.Stat(grey).stddev[0]
+    colours = len(img.convert("RGB").quantize(64).getcolors())
+    if spread < 8 or colours < 12:
+        return f"a nearly flat image (grey std {spread:.1f}, {colours} of 64 colours)"
+    return None
+
+
 def cached_views(cache_dir: Path, redis_url: str | None = None) -> dict[str, bytes]:
     """Every entry of the disk view cache (and of Redis), read as the service reads it: an entry
     whose length or checksum is wrong comes back as None here (the service never serves it)."""
