@@ -1,4 +1,5 @@
-# SIAT landscapes behind nginx: N api replicas sharing one Redis render cache.
+# SIAT landscapes behind nginx: N api replicas sharing one Redis render cache, the landscapes
+# users POST stored durably in PostgreSQL.
 #   docker compose -f docker/compose.yaml up -d --build        # 2 replicas, on http://localhost:8080
 #   SIAT_REPLICAS=4 docker compose -f docker/compose.yaml up -d  # or: up -d --scale api=4
 #   docker compose -f docker/compose.yaml run --rm warm          # pre-render the standard views
@@ -36,6 +37,8 @@ services:
       SIAT_WORKERS: ${SIAT_WORKERS:-2}
       # the address SOAP clients find in the WSDL: nginx's, as the users reach it
       SIAT_PUBLIC_URL: ${SIAT_PUBLIC_URL:-http://localhost:8080}
+      # the durable spec store (engine/specstore.py): every id handed out resolves for good
+      SIAT_SPEC_DB_URL: postgresql://siat:${SIAT_POSTGRES_PASSWORD:-siat}@postgres:5432/siat
     volumes:
       - siat-cache:/var/cache/siat  # one disk cache shared by the replicas on this host
     deploy:
@@ -48,6 +51,8 @@ services:
       retries: 3
     depends_on:
       redis:
+        condition: service_healthy
+      postgres:
         condition: service_healthy
     init: true
     stop_grace_period: 40s  # siat serve lets in-flight requests finish for up to 30 s
@@ -82,6 +87,24 @@ services:
       retries: 5
     restart: unless-stopped
 
+  postgres:
+    image: postgres:16-alpine
+    # a database, not a cache: the specs users POST, on a volume of their own; reached by the
+    # api replicas only (no port published). Set SIAT_POSTGRES_PASSWORD before the first up.
+    environment:
+      POSTGRES_USER: siat
+      POSTGRES_DB: siat
+      POSTGRES_PASSWORD: ${SIAT_POSTGRES_PASSWORD:-siat}
+    volumes:
+      - siat-specs:/var/lib/postgresql/data
+    healthcheck:
+      test: ["CMD", "pg_isready", "-U", "siat", "-d", "siat"]
+      interval: 5s
+      timeout: 3s
+      retries: 10
+    stop_grace_period: 60s  # a clean shutdown writes its checkpoint
+    restart: unless-stopped
+
   nginx:
     image: nginx:1.28-alpine
     ports:
@@ -100,3 +123,4 @@ services:
 
 volumes:
   siat-cache:
+  siat-specs:

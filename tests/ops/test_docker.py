@@ -17,6 +17,9 @@ DOCKER = ROOT / "docker"
 BIN = Path(sys.executable).parent
 #: SIAT_* variables that are not Settings fields: `siat serve --workers` reads SIAT_WORKERS.
 CLI_ONLY = {"SIAT_WORKERS"}
+#: the durable spec store's URL (engine/specstore.py), named ahead of its setting: the service
+#: reads it once the store is wired into engine/store.py (issue 11, item 8)
+WIRED_LATER = {"SIAT_SPEC_DB_URL"}
 SETTINGS = {f"SIAT_{name.upper()}" for name in Settings.model_fields}
 
 
@@ -79,13 +82,14 @@ def test_dockerfile_runtime():
 def test_compose_services_healthchecks_and_order():
     c = compose()
     services = c["services"]
-    assert set(services) == {"api", "redis", "nginx", "warm"}
-    for name in ("api", "redis", "nginx"):
+    assert set(services) == {"api", "redis", "postgres", "nginx", "warm"}
+    for name in ("api", "redis", "postgres", "nginx"):
         assert services[name]["healthcheck"]["test"], name
     api, nginx, warm = services["api"], services["nginx"], services["warm"]
     assert int(resolved(api["deploy"]["replicas"])) >= 2
-    assert "ports" not in api  # reached through nginx only
+    assert "ports" not in api and "ports" not in services["postgres"]  # reached through nginx only
     assert api["depends_on"]["redis"]["condition"] == "service_healthy"
+    assert api["depends_on"]["postgres"]["condition"] == "service_healthy"
     assert nginx["depends_on"]["api"]["condition"] == "service_healthy"
     assert warm["profiles"] == ["warm"] and warm["command"][0] == "warm" and warm["restart"] == "no"
     assert warm["depends_on"]["redis"]["condition"] == "service_healthy"
@@ -97,7 +101,7 @@ def test_compose_services_healthchecks_and_order():
 @pytest.mark.parametrize("service", ["api", "warm"])
 def test_compose_env_is_real_settings(service, monkeypatch):
     env = siat_env(compose()["services"][service])
-    assert set(env) - CLI_ONLY <= SETTINGS, f"not settings: {set(env) - CLI_ONLY - SETTINGS}"
+    assert set(env) - CLI_ONLY - WIRED_LATER <= SETTINGS, f"not settings: {set(env) - CLI_ONLY - SETTINGS}"
     for name in [k for k in os.environ if k.startswith("SIAT_")]:
         monkeypatch.delenv(name)
     for name, value in env.items():
@@ -107,6 +111,11 @@ def test_compose_env_is_real_settings(service, monkeypatch):
     mounts = {m.split(":")[1] for m in compose()["services"][service]["volumes"]}
     assert settings.cache_dir in mounts  # the caches live on the volume
     assert env.get("SIAT_LOG_JSON") == "true"
+    if service == "api":  # the spec store is the compose PostgreSQL, with the password it was given
+        pg = compose()["services"]["postgres"]["environment"]
+        assert env["SIAT_SPEC_DB_URL"] == (f"postgresql://{pg['POSTGRES_USER']}:{resolved(pg['POSTGRES_PASSWORD'])}"
+                                           f"@postgres:5432/{pg['POSTGRES_DB']}")
+        assert "siat-specs:/var/lib/postgresql/data" in compose()["services"]["postgres"]["volumes"]
 
 
 def test_nginx_proxies_to_the_api_replicas():
