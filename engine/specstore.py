@@ -92,7 +92,7 @@ class SQLiteSpecStore:
         spec = bytes(spec)
         with self._lock:
             try:
-                self._db.execute("BEGIN IMMEDIATE")  # the write lock first: no lost race between check and insert
+                self._db.execute("BEGIN IMMEDIATE")  # the write lock first: no race between check and insert
                 try:
                     row = self._db.execute(f"SELECT spec FROM {TABLE} WHERE id = ?", (ident,)).fetchone()
                     if row is None:
@@ -137,8 +137,8 @@ class PostgresSpecStore:
 
     def _connect(self):
         try:
-            return self._psycopg.connect(self.url, autocommit=True, connect_timeout=max(1, round(self._timeout)),
-                                         application_name="siat-landscapes")
+            return self._psycopg.connect(self.url, autocommit=True, application_name="siat-landscapes",
+                                         connect_timeout=max(1, round(self._timeout)))
         except self._psycopg.Error as e:
             raise SpecStoreUnavailable(f"spec store {self.shown}: {str(e).strip()}") from None
 

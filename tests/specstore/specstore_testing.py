@@ -130,8 +130,8 @@ def alive(pid: int) -> bool:
 def writer(url: str, prefix: str, count: int, *, go: Path | None = None) -> subprocess.Popen:
     """A process putting `count` specs (ids prefix-0 ...) into the store at `url`, printing each
     id once its put has returned; it waits for the file `go` first, if given."""
-    return subprocess.Popen([sys.executable, str(HERE / "_writer.py"), url, prefix, str(count), str(go or "")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    argv = [sys.executable, str(HERE / "_writer.py"), url, prefix, str(count), str(go or "")]
+    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def spec_bytes(ident: str) -> bytes:
