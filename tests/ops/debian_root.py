@@ -9,6 +9,8 @@ so nothing stays mounted once the command ends, whatever happens to the test.
 """
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
 import shlex
 import shutil
@@ -51,9 +53,26 @@ def why_not() -> tuple[str | None, bool]:
     return None, False
 
 
+@contextlib.contextmanager
+def cache_lock():
+    """Held while something fills the shared caches (the tarball, apt's packages): test runs of
+    several sessions on one machine take turns there instead of racing for apt's locks."""
+    CACHE.mkdir(parents=True, exist_ok=True)
+    with open(CACHE / ".lock", "w") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def pristine_tarball() -> Path:
     """The cached tarball of a fresh minbase root, made with debootstrap when missing or old."""
-    CACHE.mkdir(parents=True, exist_ok=True)
+    with cache_lock():
+        return _pristine_tarball()
+
+
+def _pristine_tarball() -> Path:
     tarball = CACHE / f"debian-{SUITE}-minbase.tar"
     if tarball.exists() and time.time() - tarball.stat().st_mtime < MAX_AGE_S:
         return tarball

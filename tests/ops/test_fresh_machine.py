@@ -14,7 +14,7 @@ import numpy as np
 import rasterio
 import zeep
 
-from debian_root import Root, stop
+from debian_root import Root, cache_lock, stop
 from ops_testing import ROOT, a_view, free_port, wait_for
 
 README = (ROOT / "README.md").read_text()
@@ -40,10 +40,15 @@ def test_readme_first_command_on_a_fresh_debian_12(debian_tarball, tmp_path, tim
     log = tmp_path / "run.log"
     port = free_port()  # the README's 8000 may be taken on this host; the chroot shares its network
     t = time.monotonic()
-    proc = root.popen(command, log=log, env={"SIAT_PORT": str(port)}, cwd=CLONE)
+    with cache_lock():  # apt's packages are a cache shared with other test runs here
+        proc = root.popen(command, log=log, env={"SIAT_PORT": str(port)}, cwd=CLONE)
+        try:
+            wait_for(lambda: "siat: serving on " in log.read_text(), 900, "./scripts/run's URL", proc, log)
+        except BaseException:
+            stop(proc)
+            raise
+    timing("./scripts/run: install to its URL", time.monotonic() - t)
     try:
-        wait_for(lambda: "siat: serving on " in log.read_text(), 900, "./scripts/run's URL", proc, log)
-        timing("./scripts/run: install to its URL", time.monotonic() - t)
         t = time.monotonic()
         url = re.search(r"siat: serving on (http://\S+)", log.read_text()).group(1)
         assert url == f"http://127.0.0.1:{port}"

@@ -10,6 +10,7 @@ root, as `docker exec` does). Every podman call and every mount lives in a priva
 namespace (unshare), so nothing stays mounted after the test.
 """
 import json
+import os
 import re
 import shlex
 import shutil
@@ -21,7 +22,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from debian_root import ENV, Root, clone, in_mount_namespace, stop, system_mounts
+from debian_root import ENV, Root, cache_lock, clone, in_mount_namespace, stop, system_mounts
 from ops_testing import a_view, children, free_port, wait_for
 
 BASE = "localhost/siat-test-base:bookworm"
@@ -53,7 +54,10 @@ class Podman:
 @pytest.fixture
 def podman():
     if shutil.which("podman") is None:
-        pytest.fail("podman not found (scripts/bootstrap.sh test installs it)")
+        message = "podman not found (scripts/bootstrap.sh test installs it)"
+        if os.environ.get("CI") == "true":
+            pytest.fail(message)
+        pytest.skip(message)
     p = Podman(Path(tempfile.mkdtemp(prefix="siat-podman-")))  # short: podman's runroot is <= 50 chars
     yield p
     shutil.rmtree(p.directory, ignore_errors=True)  # a built image is ~1.5 GB; nothing is mounted
@@ -65,9 +69,10 @@ def local_base(tarball: Path, work: Path, podman: Podman) -> None:
     root.copy_host_config()  # CA bundle and pip configuration: the build's pip behaves as the host's
     root.cache("/var/cache/apt/archives", "apt-archives")
     apt = {"DEBIAN_FRONTEND": "noninteractive", "DEBCONF_NOWARNINGS": "yes"}
-    root.run(["apt-get", "update", "-qq"], env=apt)
-    root.run(["apt-get", "install", "-y", "-qq", "--no-install-recommends", "python3", "python3-venv",
-              "ca-certificates"], env=apt)
+    with cache_lock():  # apt's packages are a cache shared with other test runs here
+        root.run(["apt-get", "update", "-qq"], env=apt)
+        root.run(["apt-get", "install", "-y", "-qq", "--no-install-recommends", "python3", "python3-venv",
+                  "ca-certificates"], env=apt)
     shutil.rmtree(root.path / "var/lib/apt/lists")
     (root.path / "var/lib/apt/lists/partial").mkdir(parents=True)
     tar = work / "base.tar"

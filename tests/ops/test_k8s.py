@@ -143,7 +143,8 @@ def test_settings_are_the_services_and_point_at_the_services():
     services = {d["metadata"]["name"]: d["spec"]["ports"][0]["port"] for _, d in documents()
                 if d["kind"] == "Service"}
     assert re.fullmatch(rf"redis://siat-redis:{services['siat-redis']}/\d+", s.redis_url)
-    assert re.fullmatch(rf"postgresql://siat:\$\(POSTGRES_PASSWORD\)@siat-postgres:{services['siat-postgres']}/siat",
+    pg_port = services["siat-postgres"]
+    assert re.fullmatch(rf"postgresql://siat:\$\(POSTGRES_PASSWORD\)@siat-postgres:{pg_port}/siat",
                         env["SIAT_SPEC_DB_URL"])
     mounts = {m["mountPath"] for c in find("Deployment", "siat-api")["spec"]["template"]["spec"]["containers"]
               for m in c["volumeMounts"]}
