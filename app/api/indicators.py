@@ -21,6 +21,7 @@ from engine.indicators import (
 )
 from engine.landuse import LAND_USES
 from engine.maps import lonlat_to_laea
+from engine.render.styles import STYLES
 from engine.spec import CELLSIZE
 
 from .common import store_of
@@ -221,8 +222,6 @@ def get_table(request: Request, table_id: str) -> dict:
     "from, and the land-use colours of each render style",
 )
 def get_scenes(request: Request) -> dict:
-    from engine.render import realistic, schematic
-
     scenes = [
         {
             "id": ident,
@@ -238,16 +237,16 @@ def get_scenes(request: Request) -> dict:
         for ident, spec in store_of(request).known()
     ]
     legend = {
-        style: [
+        name: [
             {
                 "indicator": f"LU{lu.code}",
                 "key": lu.key,
                 "label": lu.label,
-                "rgb": "#%02X%02X%02X" % module.LEGEND_RGB[lu.code],
+                "rgb": "#%02X%02X%02X" % style.legend_rgb[lu.code],
             }
             for lu in LAND_USES
         ]
-        for style, module in (("realistic", realistic), ("schematic", schematic))
+        for name, style in STYLES.items()
     }
     legend["map"] = [
         {"indicator": f"LU{lu.code}", "key": lu.key, "label": lu.label, "rgb": "#%02X%02X%02X" % lu.rgb}
