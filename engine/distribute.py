@@ -407,11 +407,15 @@ def _describe(step: str, interval: dict, plan) -> str:
 
 
 def distribute_baseline(counts: dict[str, int], suit: Suitability, centres: np.ndarray, plan,
-                        rng: np.random.Generator, notes: list[str]) -> np.ndarray:
-    """The baseline land-use map (uint8 codes) holding exactly ``counts`` cells per land use."""
+                        rng: np.random.Generator, notes: list[str], water: np.ndarray | None = None) -> np.ndarray:
+    """The baseline land-use map (uint8 codes) holding exactly ``counts`` cells per land use.
+    ``water``: the water cells already placed (engine.water: rivers and lakes), first."""
     ch = suit.ch
     shape = ch.elevation.shape
     lu = np.zeros(shape, np.uint8)
+    if water is not None:
+        lu[water] = CODES["water_bodies"]
+        counts = {**counts, "water_bodies": 0}
     order = allocation_order(counts)
     tree_line = plan.spec.tree_line
     above = ch.elevation > tree_line

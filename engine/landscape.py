@@ -21,6 +21,8 @@ from .policy import derive_policy, rule_warnings
 from .spec import CELLSIZE, DIRECTIONS, ELEVATION_CLASSES, LandscapeSpec, resolve, spec_key
 from .suitability import Suitability, characteristics, default_centre_count, developing_centres, slope_degrees
 from .terrain import artificial_dem, class_shares, network_step
+from .water import Water, place_water
+from .dem_metrics import terrain_report
 
 
 @dataclass
@@ -54,6 +56,7 @@ class Landscape:
     tree_line: float             # m
     cellsize: float = CELLSIZE
     report: dict = field(default_factory=dict)
+    water: Water | None = None   # rivers and lakes as placed (None: water from a baseline grid)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -110,7 +113,7 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     seed = spec.seed
 
     # 1. terrain
-    dem, header_in = _terrain(plan, external, notes)
+    dem, header_in, terrain = _terrain(plan, external, notes)
     rows, cols = dem.shape
     cellsize = header_in.cellsize if header_in else CELLSIZE
     plan.cellsize = cellsize
@@ -125,6 +128,14 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
             notes.append("baseline: shares taken from the baseline grid; the spec's baseline shares are ignored")
         requested["baseline"] = grid_counts
         plan.sub_weights.setdefault("baseline", {k: {k: 1.0} for k in KEYS})
+
+    # 2b. water first, where water collects (the DEM is levelled under lakes)
+    water = None
+    if base_grid is None:
+        water = place_water(dem, terrain.routing if terrain else None, requested["baseline"]["water_bodies"], cellsize)
+        notes += water.notes
+        if terrain is not None:  # the network as it stands in the DEM, lakes levelled
+            plan.network = dem[::plan.network_step, ::plan.network_step].copy()
 
     # 3. developing centres and cell characteristics
     slope = slope_degrees(dem, cellsize)
@@ -141,7 +152,8 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
 
     # 4. baseline
     if base_grid is None:
-        base_lu = distribute_baseline(requested["baseline"], suit, centres, plan, _rng(seed, "baseline"), notes)
+        base_lu = distribute_baseline(requested["baseline"], suit, centres, plan, _rng(seed, "baseline"), notes,
+                                      water=water.mask)
     else:
         base_lu = base_grid
     fields = None
@@ -163,8 +175,10 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     xll, yll = (header_in.xllcorner, header_in.yllcorner) if header_in else lower_left(*plan.location, dem.shape, cellsize)
     ls = Landscape(spec=spec, key=spec_key(spec, external.digest() if (external.dem or external.baseline) else b""),
                    dem=dem, scenarios=scenarios, centres=centres, xll=xll, yll=yll,
-                   lat=plan.location[0], lon=plan.location[1], tree_line=spec.tree_line, cellsize=cellsize)
+                   lat=plan.location[0], lon=plan.location[1], tree_line=spec.tree_line, cellsize=cellsize,
+                   water=water)
     ls.report = build_report(ls, plan, notes, warnings)
+    ls.report["terrain"] = terrain_report(ls.dem, cellsize, water, terrain, plan.elevation or None)
     return ls
 
 
@@ -177,9 +191,11 @@ def _terrain(plan, external: ExternalGrids, notes: list[str]):
             n = _grid_n(values.shape)
             if n != plan.spec.n:
                 notes.append(f"n: {n}, from the {values.shape[0]} x {values.shape[1]} baseline grid")
-        dem, plan.network = artificial_dem(plan.elevation, n, plan.spec.roughness, _rng(plan.spec.seed, "terrain"))
+        terrain = artificial_dem(plan.elevation, n, plan.spec.roughness, _rng(plan.spec.seed, "terrain"))
+        notes += terrain.notes
+        plan.network = terrain.network
         plan.network_step = network_step(n)
-        return dem, header
+        return terrain.dem, header, terrain
     values, header = external.dem
     if np.isnan(values).any():
         raise GridError(("dem", "NODATA cells: every cell needs an elevation"))
@@ -189,7 +205,7 @@ def _terrain(plan, external: ExternalGrids, notes: list[str]):
     if plan.spec.elevation is not None:
         notes.append("elevation: taken from the DEM grid; the spec's elevation shares are ignored")
     notes.append(f"dem: external grid of {header.nrows} x {header.ncols} cells of {header.cellsize:g} m")
-    return values.astype(np.float32), header
+    return values.astype(np.float32), header, None
 
 
 def _baseline_grid(external: ExternalGrids, shape) -> np.ndarray | None:
