@@ -8,7 +8,7 @@ and real terrain: the landscape report, the tests and the benchmark table agains
   river networks: beta ~ 0.4-0.6; a surface of random bumps drains in many small parallel
   basins and gives more);
 - lattice artefacts: row/column parity of roughness, roughness at network nodes, and the
-  grain (orientation coherence of the high-passed gradient field).
+  grain (the axes' and diagonals' share of the fine detail's gradient directions).
 """
 from __future__ import annotations
 
@@ -69,10 +69,13 @@ def strict_flow(dem: np.ndarray, cellsize: float) -> Flow:
 
 
 def exceedance_exponent(dem: np.ndarray, cellsize: float, flow: Flow | None = None,
-                        range_km2: tuple[float, float] = EXCEEDANCE_RANGE_KM2) -> float:
-    """beta of P(A >= a) ~ a^-beta, least squares in log-log over ``range_km2``."""
+                        range_km2: tuple[float, float] = EXCEEDANCE_RANGE_KM2,
+                        lakes: np.ndarray | None = None) -> float:
+    """beta of P(A >= a) ~ a^-beta over all cells but lakes (a lake's flat surface is no
+    drainage network; its rivers are), least squares in log-log over ``range_km2``."""
     flow = flow or strict_flow(dem, cellsize)
-    a = np.sort(flow.area) / 1e6
+    area = flow.area if lakes is None else flow.area[~lakes.ravel()]
+    a = np.sort(area) / 1e6
     lo, hi = range_km2
     pts = np.geomspace(lo, hi, 16)
     p = 1.0 - np.searchsorted(a, pts, side="left") / a.size
@@ -111,27 +114,30 @@ def node_outliers(dem: np.ndarray, step: int) -> float:
     return float(np.median(nodes) / m) if m > 0 else 1.0
 
 
-def grain(dem: np.ndarray, sigma: float = 6.0) -> float:
-    """Orientation coherence (0: isotropic, 1: one direction) of the gradients of the DEM less
-    its smooth part: a lattice's diagonal grain shows here, a valley network hardly."""
+def grain(dem: np.ndarray, sigma: float = 1.5) -> float:
+    """Lattice grain: the four-fold harmonic of the gradient directions of the DEM's fine
+    detail (less a Gaussian of ``sigma`` cells), weighted by gradient²: 0 when no direction is
+    preferred, 1 when every gradient runs along the axes (or all along the diagonals). A
+    grid's axes and diagonals show here; a valley network does not (real DEMs: under 0.08)."""
     z = np.asarray(dem, np.float64)
     hp = z - gaussian_filter(z, sigma, mode="nearest")
     gy, gx = np.gradient(hp)
-    jxx, jyy, jxy = (gx * gx).mean(), (gy * gy).mean(), (gx * gy).mean()
-    tr = jxx + jyy
-    if tr <= 0:
+    w = gx * gx + gy * gy
+    total = w.sum()
+    if total <= 0:
         return 0.0
-    return float(np.sqrt((jxx - jyy) ** 2 + 4 * jxy ** 2) / tr)
+    return float(np.abs((w * np.exp(4j * np.arctan2(gy, gx))).sum()) / total)
 
 
 def terrain_metrics(dem: np.ndarray, cellsize: float, water: np.ndarray | None = None,
-                    step: int | None = None) -> dict[str, float]:
-    """Every measure above for one DEM (a generated tile or a real window)."""
+                    step: int | None = None, lakes: np.ndarray | None = None) -> dict[str, float]:
+    """Every measure above for one DEM (a generated tile or a real window); ``water`` cells are
+    not counted as depressions, ``lakes`` not in the drainage statistics."""
     s = slope_stats(dem, cellsize)
     d = depression_stats(dem, water)
     out = {"slope_median": s["median"], "slope_p90": s["p90"], "slope_over_60": s["over_60"],
            "depression_share": d["share"], "depression_depth": d["mean_depth"],
-           "exceedance_exponent": exceedance_exponent(dem, cellsize),
+           "exceedance_exponent": exceedance_exponent(dem, cellsize, lakes=lakes),
            "relief": float(dem.max() - dem.min()),
            "row_parity": row_parity(dem), "grain": grain(dem)}
     if step:

@@ -16,8 +16,6 @@ from numba import njit
 _DR = np.array([-1, -1, -1, 0, 0, 1, 1, 1], np.int64)
 _DC = np.array([-1, 0, 1, -1, 1, -1, 0, 1], np.int64)
 _DIAG = np.array([1, 0, 1, 0, 0, 1, 0, 1], np.bool_)
-_DR4 = np.array([-1, 0, 0, 1], np.int64)
-_DC4 = np.array([0, -1, 1, 0], np.int64)
 SQRT2 = np.sqrt(2.0)
 
 
@@ -312,10 +310,7 @@ def fill_drained(z):
     Priority-Flood with a bucket queue over up to FILL_BUCKETS height steps, not a heap. A
     raised cell ends the next float32 above the cell it spills to, so D8 finds a downhill path
     everywhere. Within a step the order is last in, first out: a cell may end up to one step
-    (range / FILL_BUCKETS) higher than an exact fill would put it. The flood runs over the four
-    edge neighbours: a way down in four directions is one in eight as well (D8 finds it), at
-    half the cost; a pit that only a diagonal would drain is filled (never lower than a D8
-    fill)."""
+    (range / FILL_BUCKETS) higher than an exact fill would put it, never lower."""
     rows, cols = z.shape
     n = rows * cols
     zf = z.ravel()
@@ -353,9 +348,9 @@ def fill_drained(z):
             up = np.nextafter(level, np.float32(np.inf))
             r = cur // cols
             c = cur - r * cols
-            for k in range(4):
-                rr = r + _DR4[k]
-                cc = c + _DC4[k]
+            for k in range(8):
+                rr = r + _DR[k]
+                cc = c + _DC[k]
                 if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
                     continue
                 j = rr * cols + cc
@@ -410,9 +405,9 @@ def breach_drained(z, fill_fraction):
         head[b] = nxt[cur]
         r = cur // cols
         c = cur - r * cols
-        for k in range(4):
-            rr = r + _DR4[k]
-            cc = c + _DC4[k]
+        for k in range(8):
+            rr = r + _DR[k]
+            cc = c + _DC[k]
             if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
                 continue
             j = rr * cols + cc

@@ -80,7 +80,7 @@ STEEP_SLOPE, MAX_STEEP_SHARE = 50.0, 0.003  # at most this share above STEEP_SLO
 TEXTURE = 2.0            # last level's texture per unit of 40 m curvature (m per m of Laplacian)
 FINAL_PASSES, FINAL_KAPPA = 3, 0.15
 # --- the class remap
-TRANSITION_SLOPE = 36.0  # deg: median slope an empty class between requested ones is given
+TRANSITION_SLOPE = 35.5  # deg: median slope an empty class between requested ones is given
 TRANSITION_CONTOUR = 1.2  # first guess of a transition's share: contour length / tile side ...
 TRANSITION_DESIGN = 35.0  # ... at this slope
 MAX_TRANSITION = 0.8     # transitions take at most this share of the tile

@@ -32,6 +32,9 @@ from . import hydrology
 RIVER_MAX_SHARE = 0.012
 #: Channel cells considered for rivers: drainage area at least this (km²).
 CHANNEL_KM2 = 0.02
+#: Rivers start where a stream drains this share of the largest basin (or less, if the river's
+#: share needs it): trunks and main tributaries, not every rill.
+HEAD_FRACTION = 0.02
 #: Widest river half-width considered (cells).
 MAX_HALF_WIDTH = 6
 #: A lake's catchment holds at least this many times its cells.
@@ -46,7 +49,9 @@ DAM_RADIUS = 12
 LAKE_MIN_CELLS = 50
 #: Islets up to this size inside a lake go under water.
 ISLET_CELLS = 12
-#: A lake dug into its ground gets shores falling to it over this many cells.
+#: A lake whose valley spills lower than its top is dug at most this deep (m) ...
+MAX_DIG = 3.0
+#: ... and its ground falls to it over this many cells.
 SHORE_CELLS = 8
 #: Dam sites tried at most.
 MAX_SITES = 60
@@ -81,7 +86,7 @@ def place_water(dem: np.ndarray, routing: np.ndarray | None, count: int, cellsiz
     flow = hydrology.Flow(routing, cellsize)
     cells = dem.size
     lakes = np.zeros(dem.shape, np.int32)
-    water = Water(np.zeros(dem.shape, bool), lakes)
+    water = Water(np.zeros(dem.shape, bool), lakes, river=np.zeros(dem.shape, bool))
     if count <= 0:
         _drain(dem, flow, lakes)
         return water
@@ -90,8 +95,16 @@ def place_water(dem: np.ndarray, routing: np.ndarray | None, count: int, cellsiz
     if lake_cells:
         placed = _lakes(dem, routing, flow, lake_cells, water, cellsize)
         river_cells += lake_cells - placed  # what no valley could hold goes to the rivers
-    key = river_keys(flow.area.reshape(dem.shape), flow.receivers, CHANNEL_KM2 * 1e6, MAX_HALF_WIDTH)
-    key[water.mask] = -1.0  # lakes are taken
+    # the river starts where the stream drains a good part of the largest basin (a trunk, not
+    # every rill), lower down when that does not hold the river's share
+    area = flow.area.reshape(dem.shape)
+    head = max(CHANNEL_KM2 * 1e6, float(area.max()) * HEAD_FRACTION)
+    while True:
+        key = river_keys(area, flow.receivers, head, MAX_HALF_WIDTH)
+        key[water.mask] = -1.0  # lakes are taken
+        if np.count_nonzero(key > 0) >= river_cells or head <= CHANNEL_KM2 * 1e6:
+            break
+        head = max(head / 2.0, CHANNEL_KM2 * 1e6)
     order = np.argsort(-key.ravel(), kind="stable")[:river_cells]
     river = np.zeros(dem.size, bool)
     river[order] = True
@@ -178,13 +191,16 @@ def _lakes(dem, routing, flow, count, water, cellsize) -> int:
             tried += 1
             taken, level, state = _fill_lake(dem, routing, flow.receivers, int(site), need, water.lakes,
                                              DAM_RADIUS, EDGE_GAP)
+            # lower than the valley holds it: dig at most MAX_DIG, the higher cells stay land
+            z = dem.ravel()[taken]
+            taken = taken[:int(np.searchsorted(np.maximum.accumulate(z), level + MAX_DIG, side="right"))]
             if taken.size >= smallest:
                 taken = _without_islets(taken, dem.shape)
                 number = len(water.lake_list) + 1
                 top = float(dem.ravel()[taken].max())
                 _apply_lake(dem, water.lakes, taken, level, state, int(site), number, DAM_RADIUS, EDGE_GAP)
                 if top - level > 0.5:
-                    _taper_shore(dem, water.lakes == number, level)
+                    _taper_shore(dem, water.lakes == number, water.lakes > 0, level)
                 water.lake_list.append(Lake(float(level), int(taken.size), int(site) // cols, int(site) % cols))
                 left -= taken.size
                 placed = True
@@ -355,7 +371,7 @@ def _without_islets(taken: np.ndarray, shape) -> np.ndarray:
     return np.concatenate([taken[:taken.size - add.size], add]).astype(taken.dtype)
 
 
-def _taper_shore(dem: np.ndarray, lake: np.ndarray, level: float) -> None:
+def _taper_shore(dem: np.ndarray, lake: np.ndarray, any_lake: np.ndarray, level: float) -> None:
     """Where a lake was dug below its ground (its spill level lower than its highest cell),
     the ground around it falls to the lake over SHORE_CELLS instead of ending in a step."""
     from scipy.ndimage import distance_transform_edt
@@ -366,7 +382,7 @@ def _taper_shore(dem: np.ndarray, lake: np.ndarray, level: float) -> None:
     c0, c1 = max(cc.min() - pad, 0), min(cc.max() + pad + 1, cols)
     box = dem[r0:r1, c0:c1]
     d = distance_transform_edt(~lake[r0:r1, c0:c1])
-    near = (d > 0) & (d <= SHORE_CELLS) & (box > level)
+    near = (d > 0) & (d <= SHORE_CELLS) & (box > level) & ~any_lake[r0:r1, c0:c1]
     f = (d[near] / (SHORE_CELLS + 1)).astype(np.float32)
     box[near] = np.float32(level) + (box[near] - np.float32(level)) * f
 
