@@ -55,8 +55,8 @@ def jacksboro() -> tuple[np.ndarray, float] | None:
         from matplotlib import cbook
     except ImportError:
         return None
-    with np.load(cbook.get_sample_data("jacksboro_fault_dem.npz")) as data:
-        dem = data["elevation"].astype(np.float64)
-        dx = float(data["dx"]) * 111320.0 * np.cos(np.radians(36.3))
-        dy = float(data["dy"]) * 111320.0
+    data = cbook.get_sample_data("jacksboro_fault_dem.npz")  # an NpzFile already
+    dem = data["elevation"].astype(np.float64)
+    dx = float(data["dx"]) * 111320.0 * np.cos(np.radians(36.3))
+    dy = float(data["dy"]) * 111320.0
     return dem, 0.5 * (dx + dy)

@@ -189,7 +189,7 @@ def _lakes(dem, routing, flow, count, water, cellsize) -> int:
         placed = False
         for site in sites[:MAX_SITES - tried]:
             tried += 1
-            taken, level, state = _fill_lake(dem, routing, flow.receivers, int(site), need, water.lakes,
+            taken, level, state = _fill_lake(dem, routing, flow.receivers, flow.order, int(site), need, water.lakes,
                                              DAM_RADIUS, EDGE_GAP)
             # lower than the valley holds it: dig at most MAX_DIG, the higher cells stay land
             z = dem.ravel()[taken]
@@ -231,7 +231,7 @@ def _near(mask: np.ndarray, d: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def _fill_lake(dem, routing, rec, site, count, lakes, dam_radius, edge_gap):
+def _fill_lake(dem, routing, rec, order, site, count, lakes, dam_radius, edge_gap):
     """Grow a lake from ``site`` up its catchment, the lowest cells first (water rising behind
     a dam at the site), to ``count`` cells. Its level is the highest of them, or lower where
     the ground around it outside the catchment is lower (a saddle it spills over: the lake is
@@ -250,19 +250,10 @@ def _fill_lake(dem, routing, rec, site, count, lakes, dam_radius, edge_gap):
             break
         j = rec[j]
     state[site] = 1
-    for i in range(n):
-        if state[i] != 0:
-            continue
-        j = i
-        while state[j] == 0 and rec[j] != j:
-            j = rec[j]
-        s = state[j] if state[j] != 0 else 3
-        j = i
-        while state[j] == 0:
-            state[j] = s
-            if rec[j] == j:
-                break
-            j = rec[j]
+    for k in range(order.size):  # receivers first: a cell is where its receiver is
+        i = order[k]
+        if state[i] == 0:
+            state[i] = 3 if rec[i] == i else state[rec[i]]
     sr = site // cols
     sc = site - sr * cols
     hv = np.empty(n, np.float64)
