@@ -19,6 +19,7 @@
   cells), side by side.
 numba compile time is excluded (warm-up runs).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -69,6 +70,7 @@ SHARES = {"lowland": 0.1, "hills": 0.7, "mountains": 0.2}
 def erosion_steps(n: int) -> int:
     """Erosion steps the conditioning takes at n: EROSION_STEPS per level down to 40 m."""
     from engine import terrain
+
     step, levels = terrain.network_step(n), 0
     last = max(1, int(terrain.LAST_EROSION_SPACING // terrain.CELLSIZE))
     while step > last:
@@ -93,6 +95,7 @@ def landlab_erosion(z0: np.ndarray, steps: int):
             fa.run_one_step()
             fe.run_one_step(1.0)
         return z
+
     return run
 
 
@@ -100,32 +103,68 @@ def speed(args) -> None:
     from engine import hydrology, terrain
     from engine.landscape import generate
     from engine.spec import preset_spec
+
     for n, runs, peer_runs in ((8, 100, 3), (10, 10, 1)):
         if args.quick:
             runs, peer_runs = max(3, runs // 10), 1
-        size = 2 ** n + 1
+        size = 2**n + 1
         rng = np.random.default_rng(1)
         ours = timed(lambda: terrain.artificial_dem(SHARES, n, 1.0, rng), runs)
         emit(f"terrain_{size}", ours, runs, budget_ms=10.0 if n == 8 else 150.0)
-        raw = terrain.midpoint_displacement(terrain.network_elevations(SHARES, np.random.default_rng(2), n), n, 1.0,
-                                            np.random.default_rng(3))
-        ours_e = timed(lambda: hydrology.erode(raw.copy(), terrain.CELLSIZE, terrain.EROSION_STEPS, terrain.EROSION_K_DT,
-                                               terrain.EROSION_M, terrain.EROSION_DIFFUSION, np.random.default_rng(0)),
-                       max(3, runs // 4))
+        raw = terrain.midpoint_displacement(
+            terrain.network_elevations(SHARES, np.random.default_rng(2), n), n, 1.0, np.random.default_rng(3)
+        )
+        ours_e = timed(
+            lambda: hydrology.erode(
+                raw.copy(),
+                terrain.CELLSIZE,
+                terrain.EROSION_STEPS,
+                terrain.EROSION_K_DT,
+                terrain.EROSION_M,
+                terrain.EROSION_DIFFUSION,
+                np.random.default_rng(0),
+            ),
+            max(3, runs // 4),
+        )
         emit(f"erosion_{size}_ours", ours_e, max(3, runs // 4), steps=terrain.EROSION_STEPS)
         try:
             peer = landlab_erosion(raw, terrain.EROSION_STEPS)
         except ImportError:
-            emit(f"erosion_{size}_landlab", 0.0, 0, peer=True, skipped="landlab not installed (the bench extra)")
+            emit(
+                f"erosion_{size}_landlab",
+                0.0,
+                0,
+                peer=True,
+                skipped="landlab not installed (the bench extra)",
+            )
         else:
             t = timed(peer, peer_runs, warmup=1)
-            emit(f"erosion_{size}_landlab", t, peer_runs, peer=True, steps=terrain.EROSION_STEPS,
-                 ratio=round(t / ours_e, 1), budget_ratio=20)
+            emit(
+                f"erosion_{size}_landlab",
+                t,
+                peer_runs,
+                peer=True,
+                steps=terrain.EROSION_STEPS,
+                ratio=round(t / ours_e, 1),
+                budget_ratio=20,
+            )
             k = erosion_steps(n)
             t = timed(landlab_erosion(raw, k), peer_runs, warmup=0)
-            emit(f"terrain_vs_landlab_{size}", t, peer_runs, peer=True, steps=k, ratio=round(t / ours, 1), budget_ratio=20)
-        mpd = timed(lambda: terrain.midpoint_displacement(raw[::2 ** (n - 3), ::2 ** (n - 3)], n, 1.0,
-                                                          np.random.default_rng(1)), runs)
+            emit(
+                f"terrain_vs_landlab_{size}",
+                t,
+                peer_runs,
+                peer=True,
+                steps=k,
+                ratio=round(t / ours, 1),
+                budget_ratio=20,
+            )
+        mpd = timed(
+            lambda: terrain.midpoint_displacement(
+                raw[:: 2 ** (n - 3), :: 2 ** (n - 3)], n, 1.0, np.random.default_rng(1)
+            ),
+            runs,
+        )
         emit(f"mpd_{size}", mpd, runs)
         try:
             from nlmpy import nlmpy
@@ -138,21 +177,39 @@ def speed(args) -> None:
         if args.quick:
             runs = max(3, runs // 5)
         spec = preset_spec("DE14", n=n)
-        emit(f"landscape_{2 ** n + 1}", timed(lambda: generate(spec), runs, warmup=1), runs,
-             budget_ms=40.0 if n == 8 else 1000.0, scenarios=3)
-    subprocess.run([sys.executable, "-c", FRESH, str(time.time())], check=True, capture_output=True)  # warm cache
+        emit(
+            f"landscape_{2**n + 1}",
+            timed(lambda: generate(spec), runs, warmup=1),
+            runs,
+            budget_ms=40.0 if n == 8 else 1000.0,
+            scenarios=3,
+        )
+    subprocess.run(
+        [sys.executable, "-c", FRESH, str(time.time())], check=True, capture_output=True
+    )  # warm cache
     starts = []
     for _ in range(3):
-        out = subprocess.run([sys.executable, "-c", FRESH, str(time.time())], check=True,
-                             capture_output=True, text=True).stdout
+        out = subprocess.run(
+            [sys.executable, "-c", FRESH, str(time.time())], check=True, capture_output=True, text=True
+        ).stdout
         starts.append(float(out.strip()) * 1e3)
     emit("fresh_process_first_landscape_257", statistics.median(starts), len(starts), budget_ms=1500.0)
     out = subprocess.run([sys.executable, "-c", PEAK], check=True, capture_output=True, text=True).stdout
     emit("peak_memory_1025", 0.0, 1, peak_mb=round(float(out.strip()), 1), budget_mb=400.0)
 
 
-KEYS = ("slope_median", "slope_p90", "slope_over_60", "depression_share", "depression_depth",
-        "exceedance_exponent", "relief", "row_parity", "node_roughness", "grain")
+KEYS = (
+    "slope_median",
+    "slope_p90",
+    "slope_over_60",
+    "depression_share",
+    "depression_depth",
+    "exceedance_exponent",
+    "relief",
+    "row_parity",
+    "node_roughness",
+    "grain",
+)
 
 
 def table_row(source: str, ms: list[dict], **extra) -> None:
@@ -173,36 +230,69 @@ def table(args) -> None:
     from engine.landscape import generate
     from engine.landuse import CODES
     from engine.spec import parse_spec, preset_spec
-    base = {"arable_land": 0.3, "artificial_surfaces": 0.05, "forest": 0.38, "open_spaces": 0.02, "pastures": 0.2,
-            "permanent_crops": 0.0, "semi_natural_vegetation": 0.03, "shrubs_herbaceous": 0.0, "water_bodies": 0.02}
-    mixes = {"hills+alps": {"hills": 0.87, "alps": 0.13}, "lowland+high": {"lowland": 0.6, "high_mountains": 0.4},
-             "alpine": {"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3},
-             "DE14-like": {"lowland": 0.1, "hills": 0.7, "mountains": 0.2}}
+
+    base = {
+        "arable_land": 0.3,
+        "artificial_surfaces": 0.05,
+        "forest": 0.38,
+        "open_spaces": 0.02,
+        "pastures": 0.2,
+        "permanent_crops": 0.0,
+        "semi_natural_vegetation": 0.03,
+        "shrubs_herbaceous": 0.0,
+        "water_bodies": 0.02,
+    }
+    mixes = {
+        "hills+alps": {"hills": 0.87, "alps": 0.13},
+        "lowland+high": {"lowland": 0.6, "high_mountains": 0.4},
+        "alpine": {"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3},
+        "DE14-like": {"lowland": 0.1, "hills": 0.7, "mountains": 0.2},
+    }
     seeds = (1,) if args.quick else (1, 2, 3)
     for name in ("RO024", "MT00", "DE14", "SE061", *mixes):
         ms = []
         for seed in seeds:
             if name in mixes:
-                el = {c: mixes[name].get(c, 0.0) for c in ("lowland", "hills", "mountains", "high_mountains", "alps")}
-                spec = parse_spec({"region": "X", "n": 8, "seed": seed, "elevation": el, "scenarios": {"baseline": base}})
+                el = {
+                    c: mixes[name].get(c, 0.0)
+                    for c in ("lowland", "hills", "mountains", "high_mountains", "alps")
+                }
+                spec = parse_spec(
+                    {"region": "X", "n": 8, "seed": seed, "elevation": el, "scenarios": {"baseline": base}}
+                )
             else:
                 spec = preset_spec(name, seed=seed)
             ls = generate(spec)
             water = ls.baseline.landuse == CODES["water_bodies"]
-            ms.append(dem_metrics.terrain_metrics(ls.dem, ls.cellsize, water=water, step=32, lakes=ls.water.lakes > 0))
+            ms.append(
+                dem_metrics.terrain_metrics(
+                    ls.dem, ls.cellsize, water=water, step=32, lakes=ls.water.lakes > 0
+                )
+            )
         table_row(f"generated {name} n8", ms)
     if reference_dir() is not None:
-        table_row("Big Tujunga (SRTM 30 m -> 20 m), 257-cell windows",
-                  [dem_metrics.terrain_metrics(w, 20.0, step=32) for w in windows(bigtujunga(20.0))])
+        table_row(
+            "Big Tujunga (SRTM 30 m -> 20 m), 257-cell windows",
+            [dem_metrics.terrain_metrics(w, 20.0, step=32) for w in windows(bigtujunga(20.0))],
+        )
     else:
-        print(json.dumps({"name": "realism", "source": "Big Tujunga", "skipped": "no reference data"}), flush=True)
+        print(
+            json.dumps({"name": "realism", "source": "Big Tujunga", "skipped": "no reference data"}),
+            flush=True,
+        )
     jb = jacksboro()
     if jb is not None:
         dem, cell = jb
-        table_row(f"Jacksboro (USGS, {cell:.0f} m cells, whole sample)", [dem_metrics.terrain_metrics(dem, cell, step=32)],
-                  note="coarser cells: slopes and areas not one to one")
+        table_row(
+            f"Jacksboro (USGS, {cell:.0f} m cells, whole sample)",
+            [dem_metrics.terrain_metrics(dem, cell, step=32)],
+            note="coarser cells: slopes and areas not one to one",
+        )
     else:
-        print(json.dumps({"name": "realism", "source": "Jacksboro", "skipped": "matplotlib not installed"}), flush=True)
+        print(
+            json.dumps({"name": "realism", "source": "Jacksboro", "skipped": "matplotlib not installed"}),
+            flush=True,
+        )
 
 
 def main() -> None:

@@ -6,6 +6,7 @@ Big Tujunga (SRTM, 30 m) is resampled bilinearly to 20 m (bilinear adds no new p
 peaks); Jacksboro (3 arc-seconds, about 74 x 93 m) is kept at its own cells (resampling it 4x
 would invent its slopes), so its slopes are not comparable one to one.
 """
+
 from __future__ import annotations
 
 import functools
@@ -20,8 +21,12 @@ ROOT = Path(__file__).resolve().parents[1]
 def reference_dir() -> Path | None:
     """SIAT_REFERENCE_DATA, else ../shared/data/reference beside the checkout (as CI lays it),
     else /work/shared/data/reference; None when there is none."""
-    candidates = [os.environ.get("SIAT_REFERENCE_DATA"), ROOT.parent / "shared" / "data" / "reference",
-                  ROOT / "shared" / "data" / "reference", Path("/work/shared/data/reference")]
+    candidates = [
+        os.environ.get("SIAT_REFERENCE_DATA"),
+        ROOT.parent / "shared" / "data" / "reference",
+        ROOT / "shared" / "data" / "reference",
+        Path("/work/shared/data/reference"),
+    ]
     for c in candidates:
         if c and (Path(c) / "dem").is_dir():
             return Path(c)
@@ -32,6 +37,7 @@ def reference_dir() -> Path | None:
 def bigtujunga(cellsize: float = 20.0) -> np.ndarray:
     import rasterio
     from scipy.ndimage import zoom
+
     base = reference_dir()
     if base is None:
         raise FileNotFoundError("no reference data (set SIAT_REFERENCE_DATA)")
@@ -43,8 +49,11 @@ def bigtujunga(cellsize: float = 20.0) -> np.ndarray:
 
 def windows(dem: np.ndarray, size: int = 257, stride: int | None = None) -> list[np.ndarray]:
     stride = stride or size
-    return [dem[r:r + size, c:c + size] for r in range(0, dem.shape[0] - size + 1, stride)
-            for c in range(0, dem.shape[1] - size + 1, stride)]
+    return [
+        dem[r : r + size, c : c + size]
+        for r in range(0, dem.shape[0] - size + 1, stride)
+        for c in range(0, dem.shape[1] - size + 1, stride)
+    ]
 
 
 def jacksboro() -> tuple[np.ndarray, float] | None:

@@ -10,11 +10,12 @@ and real terrain: the landscape report, the tests and the benchmark table agains
 - lattice artefacts: row/column parity of roughness, roughness at network nodes, and the
   grain (the axes' and diagonals' share of the fine detail's gradient directions).
 """
+
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from scipy.ndimage import gaussian_filter, label, uniform_filter
+from scipy.ndimage import gaussian_filter, uniform_filter
 
 from .hydrology import Flow, depressions, priority_flood
 from .suitability import slope_degrees
@@ -28,8 +29,11 @@ def slope_stats(dem: np.ndarray, cellsize: float, mask: np.ndarray | None = None
         s = s[mask]
     if s.size == 0:
         return {"median": 0.0, "p90": 0.0, "over_60": 0.0}
-    return {"median": float(np.median(s)), "p90": float(np.percentile(s, 90)),
-            "over_60": float(np.mean(s > 60.0))}
+    return {
+        "median": float(np.median(s)),
+        "p90": float(np.percentile(s, 90)),
+        "over_60": float(np.mean(s > 60.0)),
+    }
 
 
 def depression_stats(dem: np.ndarray, water: np.ndarray | None = None) -> dict[str, float]:
@@ -68,9 +72,13 @@ def strict_flow(dem: np.ndarray, cellsize: float) -> Flow:
     return Flow(filled, cellsize)
 
 
-def exceedance_exponent(dem: np.ndarray, cellsize: float, flow: Flow | None = None,
-                        range_km2: tuple[float, float] = EXCEEDANCE_RANGE_KM2,
-                        lakes: np.ndarray | None = None) -> float:
+def exceedance_exponent(
+    dem: np.ndarray,
+    cellsize: float,
+    flow: Flow | None = None,
+    range_km2: tuple[float, float] = EXCEEDANCE_RANGE_KM2,
+    lakes: np.ndarray | None = None,
+) -> float:
     """beta of P(A >= a) ~ a^-beta over all cells but lakes (a lake's flat surface is no
     drainage network; its rivers are), least squares in log-log over ``range_km2``."""
     flow = flow or strict_flow(dem, cellsize)
@@ -109,7 +117,7 @@ def node_outliers(dem: np.ndarray, step: int) -> float:
     roughness of all cells (medians: channels make roughness heavy-tailed, and a few dozen
     nodes would make a mean ratio mostly noise)."""
     res = _residual(dem)
-    nodes = res[step - 1::step, step - 1::step]
+    nodes = res[step - 1 :: step, step - 1 :: step]
     m = float(np.median(res))
     return float(np.median(nodes) / m) if m > 0 else 1.0
 
@@ -129,26 +137,40 @@ def grain(dem: np.ndarray, sigma: float = 1.5) -> float:
     return float(np.abs((w * np.exp(4j * np.arctan2(gy, gx))).sum()) / total)
 
 
-def terrain_metrics(dem: np.ndarray, cellsize: float, water: np.ndarray | None = None,
-                    step: int | None = None, lakes: np.ndarray | None = None) -> dict[str, float]:
+def terrain_metrics(
+    dem: np.ndarray,
+    cellsize: float,
+    water: np.ndarray | None = None,
+    step: int | None = None,
+    lakes: np.ndarray | None = None,
+) -> dict[str, float]:
     """Every measure above for one DEM (a generated tile or a real window); ``water`` cells are
     not counted as depressions, ``lakes`` not in the drainage statistics."""
     s = slope_stats(dem, cellsize)
     d = depression_stats(dem, water)
-    out = {"slope_median": s["median"], "slope_p90": s["p90"], "slope_over_60": s["over_60"],
-           "depression_share": d["share"], "depression_depth": d["mean_depth"],
-           "exceedance_exponent": exceedance_exponent(dem, cellsize, lakes=lakes),
-           "relief": float(dem.max() - dem.min()),
-           "row_parity": row_parity(dem), "grain": grain(dem)}
+    out = {
+        "slope_median": s["median"],
+        "slope_p90": s["p90"],
+        "slope_over_60": s["over_60"],
+        "depression_share": d["share"],
+        "depression_depth": d["mean_depth"],
+        "exceedance_exponent": exceedance_exponent(dem, cellsize, lakes=lakes),
+        "relief": float(dem.max() - dem.min()),
+        "row_parity": row_parity(dem),
+        "grain": grain(dem),
+    }
     if step:
         out["node_roughness"] = node_outliers(dem, step)
     return out
 
 
-def class_moves(dem: np.ndarray, requested: dict[str, float] | None, targets: dict[str, float] | None) -> dict:
+def class_moves(
+    dem: np.ndarray, requested: dict[str, float] | None, targets: dict[str, float] | None
+) -> dict:
     """Elevation-class shares that moved from the request (over 0.5 points): transitions the
     terrain added and what the remap could not hold."""
     from .terrain import class_shares
+
     got = class_shares(dem)
     if not requested:
         return {}
@@ -156,23 +178,43 @@ def class_moves(dem: np.ndarray, requested: dict[str, float] | None, targets: di
     for c, share in got.items():
         want = requested.get(c, 0.0)
         if abs(share - want) > 0.005:
-            out[c] = {"requested": round(want, 4), "realized": round(share, 4),
-                      **({"fitted": round(targets[c], 4)} if targets else {})}
+            out[c] = {
+                "requested": round(want, 4),
+                "realized": round(share, 4),
+                **({"fitted": round(targets[c], 4)} if targets else {}),
+            }
     return out
 
 
-def terrain_report(dem: np.ndarray, cellsize: float, water, terrain, requested: dict[str, float] | None) -> dict:
+def terrain_report(
+    dem: np.ndarray, cellsize: float, water, terrain, requested: dict[str, float] | None
+) -> dict:
     """The report's terrain section: drainage, rivers, lakes, slopes, shares that moved."""
     mask = None if water is None else water.mask
     s = slope_stats(dem, cellsize)
     d = depression_stats(dem, mask)
-    out = {"closed_depression_share": round(d["share"], 5), "closed_depression_mean_depth_m": round(d["mean_depth"], 3),
-           "slope_deg": {"median": round(s["median"], 2), "p90": round(s["p90"], 2), "over_60": round(s["over_60"], 5)},
-           "main_river_km": round(water.main_river_km, 3) if water is not None else None,
-           "river_cells": int(water.river.sum()) if water is not None and water.river is not None else 0,
-           "lakes": [{"level_m": round(lk.level, 2), "cells": lk.cells, "ha": round(lk.cells * cellsize ** 2 / 1e4, 2),
-                      "row": lk.row, "col": lk.col} for lk in (water.lake_list if water is not None else [])],
-           "shares_moved": class_moves(dem, requested, terrain.targets if terrain else None)}
+    out = {
+        "closed_depression_share": round(d["share"], 5),
+        "closed_depression_mean_depth_m": round(d["mean_depth"], 3),
+        "slope_deg": {
+            "median": round(s["median"], 2),
+            "p90": round(s["p90"], 2),
+            "over_60": round(s["over_60"], 5),
+        },
+        "main_river_km": round(water.main_river_km, 3) if water is not None else None,
+        "river_cells": int(water.river.sum()) if water is not None and water.river is not None else 0,
+        "lakes": [
+            {
+                "level_m": round(lk.level, 2),
+                "cells": lk.cells,
+                "ha": round(lk.cells * cellsize**2 / 1e4, 2),
+                "row": lk.row,
+                "col": lk.col,
+            }
+            for lk in (water.lake_list if water is not None else [])
+        ],
+        "shares_moved": class_moves(dem, requested, terrain.targets if terrain else None),
+    }
     if terrain is not None:
         out["transition_share"] = round(terrain.transition_share, 4)
         out["valley_scale"] = round(terrain.valley_scale, 3)

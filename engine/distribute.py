@@ -407,7 +407,8 @@ def _describe(step: str, interval: dict, plan) -> str:
 
 
 def distribute_baseline(counts: dict[str, int], suit: Suitability, centres: np.ndarray, plan,
-                        rng: np.random.Generator, notes: list[str], water: np.ndarray | None = None) -> np.ndarray:
+                        rng: np.random.Generator, notes: list[str],
+                        water: np.ndarray | None = None) -> np.ndarray:
     """The baseline land-use map (uint8 codes) holding exactly ``counts`` cells per land use.
     ``water``: the water cells already placed (engine.water: rivers and lakes), first."""
     ch = suit.ch

@@ -8,6 +8,7 @@ there), inside a pit. The receiver order (``order``) lists outlets and pits firs
 cell after its receiver (breadth first over the donor lists): O(n), and drainage area is one
 pass over it backwards.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -115,14 +116,14 @@ class Flow:
         n = dem.size
         self.receivers = np.empty(n, np.int32)
         self.distance = np.empty(n, np.float32)
-        d8_receivers(dem, float(cellsize), self.receivers, self.distance,
-                     NO_RHO if rho is None else rho)
+        d8_receivers(dem, float(cellsize), self.receivers, self.distance, NO_RHO if rho is None else rho)
         self.order = np.empty(n, np.int32)
         self.roots = receiver_order(self.receivers, self.order)
         self.area = drainage_area(self.receivers, self.order, float(cellsize) ** 2)
 
 
 # --- depressions ----------------------------------------------------------------------------
+
 
 @njit(cache=True)
 def _heap_push(hv, hi, size, v, i):
@@ -235,6 +236,7 @@ def depressions(dem: np.ndarray, water: np.ndarray | None = None) -> tuple[np.nd
 
 # --- erosion --------------------------------------------------------------------------------
 
+
 @njit(cache=True)
 def stream_power_step(z, rec, dist, order, area, k_dt, m):
     """One implicit step of detachment-limited stream power, dz/dt = -K A^m S (n = 1), in
@@ -283,9 +285,11 @@ def diffuse(z, kappa, out, edges):
                 continue
             c0 = c - 1 if c > 0 else 1
             c1 = c + 1 if c < cols - 1 else cols - 2
-            lap = (a * (z[r0, c] + z[r1, c] + z[r, c0] + z[r, c1])
-                   + b * (z[r0, c0] + z[r0, c1] + z[r1, c0] + z[r1, c1])
-                   - (4.0 * a + 4.0 * b) * z[r, c])
+            lap = (
+                a * (z[r0, c] + z[r1, c] + z[r, c0] + z[r, c1])
+                + b * (z[r0, c0] + z[r0, c1] + z[r1, c0] + z[r1, c1])
+                - (4.0 * a + 4.0 * b) * z[r, c]
+            )
             out[r, c] = z[r, c] + kappa * lap
 
 
@@ -432,14 +436,21 @@ def breach_drained(z, fill_fraction):
             head[bj] = j
 
 
-def erode(z: np.ndarray, cellsize: float, steps: int, k_dt: float, m: float, diffusion: float,
-          rng: np.random.Generator) -> Flow:
+def erode(
+    z: np.ndarray,
+    cellsize: float,
+    steps: int,
+    k_dt: float,
+    m: float,
+    diffusion: float,
+    rng: np.random.Generator,
+) -> Flow:
     """FastScape on ``z`` (float32, in place): fill to drained, then ``steps`` times: Rho8
     receivers, drainage area, an implicit stream-power step, hillslope diffusion
     (``diffusion`` = D dt, m²) and the pits smoothing made filled along the receivers. Edge
     cells are base levels. Returns the last flow (every cell above its receiver)."""
     fill_drained(z)
-    kappa_total = diffusion / cellsize ** 2
+    kappa_total = diffusion / cellsize**2
     passes = max(1, int(np.ceil(kappa_total / MAX_KAPPA)))
     tmp = np.empty_like(z)
     flow = None

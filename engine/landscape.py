@@ -132,7 +132,8 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     # 2b. water first, where water collects (the DEM is levelled under lakes)
     water = None
     if base_grid is None:
-        water = place_water(dem, terrain.routing if terrain else None, requested["baseline"]["water_bodies"], cellsize)
+        routing = terrain.routing if terrain else None
+        water = place_water(dem, routing, requested["baseline"]["water_bodies"], cellsize)
         notes += water.notes
         if terrain is not None:  # the network as it stands in the DEM, lakes levelled
             plan.network = dem[::plan.network_step, ::plan.network_step].copy()
@@ -152,8 +153,8 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
 
     # 4. baseline
     if base_grid is None:
-        base_lu = distribute_baseline(requested["baseline"], suit, centres, plan, _rng(seed, "baseline"), notes,
-                                      water=water.mask)
+        base_lu = distribute_baseline(requested["baseline"], suit, centres, plan, _rng(seed, "baseline"),
+                                      notes, water=water.mask)
     else:
         base_lu = base_grid
     fields = None

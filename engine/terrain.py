@@ -28,6 +28,7 @@ conditioned so that it drains like real land.
 
 Lakes and rivers are placed on this DEM by engine.water.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -54,39 +55,39 @@ REFERENCE_SPACING = 640.0  # m: network spacing at n = 8, where CLASS_RELIEF app
 
 # --- the network's large-scale field
 NETWORK_SMOOTHING = 1.3  # sigma of the Gaussian on the 9 x 9 white noise, network cells
-TILT = 0.8               # regional tilt across the tile, in standard deviations of the field
-TILT_PER_DEMAND = 10.0   # more tilt per unit of the steepest ramp slope the shares need
+TILT = 0.8  # regional tilt across the tile, in standard deviations of the field
+TILT_PER_DEMAND = 10.0  # more tilt per unit of the steepest ramp slope the shares need
 NETWORK_TRANSITION = 2.0  # the network gives transitions this many times their first guess:
-                          # a wide gentle zone, of which the remap takes what it needs
+# a wide gentle zone, of which the remap takes what it needs
 # --- conditioning (engine.hydrology.erode), per level down to LAST_EROSION_SPACING
 LAST_EROSION_SPACING = 40.0  # m
 RELAX_PASSES, RELAX_KAPPA = 2, 0.15  # lattice relaxation before and after each level's erosion
 EROSION_STEPS = 3
-EROSION_K_DT = 0.3       # K dt of stream power (m = 0.5, n = 1): dimensionless
+EROSION_K_DT = 0.3  # K dt of stream power (m = 0.5, n = 1): dimensionless
 EROSION_M = 0.5
-COARSE_SPACING = 320.0   # m: above this spacing (n > 8: tiles over 5 km) ...
-COARSE_EROSION = 0.6     # ... K dt grows as (spacing / COARSE_SPACING)**this: big valleys
+COARSE_SPACING = 320.0  # m: above this spacing (n > 8: tiles over 5 km) ...
+COARSE_EROSION = 0.6  # ... K dt grows as (spacing / COARSE_SPACING)**this: big valleys
 EROSION_DIFFUSION = 500.0  # D dt, m²: hillslope diffusion per step
 # --- relief that fits the tile
-TREND_SIGMA = 3000.0     # m: what the hypsometry shapes
-VALLEY_SIGMA = 250.0     # m: below this, small valleys (kept: they make the drainage network)
-SMALL_VALLEYS = 0.8      # weight of the small valleys
+TREND_SIGMA = 3000.0  # m: what the hypsometry shapes
+VALLEY_SIGMA = 250.0  # m: below this, small valleys (kept: they make the drainage network)
+SMALL_VALLEYS = 0.8  # weight of the small valleys
 VALLEY_SCALE = (0.1, 2.0)  # range of the valleys' scale (below 1: shallower than eroded)
-RELIEF_SLOPE = 1.6       # median tan(slope) per relief / tile side (a real DEM's ~1.5-2) ...
+RELIEF_SLOPE = 1.6  # median tan(slope) per relief / tile side (a real DEM's ~1.5-2) ...
 REFERENCE_TILE = 5120.0  # m: ... over at most this side (the valleys' scale, not the region's)
 MAX_MEDIAN_SLOPE = 30.0  # deg: and at most this (threshold hillslopes: steep real ranges)
-MAX_P90_SLOPE = 43.0     # deg, at 40 m
+MAX_P90_SLOPE = 43.0  # deg, at 40 m
 STEEP_SLOPE, MAX_STEEP_SHARE = 50.0, 0.003  # at most this share above STEEP_SLOPE, at 40 m
-TEXTURE = 2.0            # last level's texture per unit of 40 m curvature (m per m of Laplacian)
+TEXTURE = 2.0  # last level's texture per unit of 40 m curvature (m per m of Laplacian)
 FINAL_PASSES, FINAL_KAPPA = 3, 0.15
 # --- the class remap
 TRANSITION_SLOPE = 35.5  # deg: median slope an empty class between requested ones is given
 TRANSITION_CONTOUR = 1.2  # first guess of a transition's share: contour length / tile side ...
 TRANSITION_DESIGN = 35.0  # ... at this slope
-MAX_TRANSITION = 0.8     # transitions take at most this share of the tile
-END_SLOPE = 10.0         # deg: lowest/highest class's reach when no class lies between them
-PLAUSIBLE_RAMP = 40.0    # deg: a requested class that needs more even as a plain ramp cannot fit
-SEARCH_CELLS = 2048      # slopes are estimated on about this many 40 m cells
+MAX_TRANSITION = 0.8  # transitions take at most this share of the tile
+END_SLOPE = 10.0  # deg: lowest/highest class's reach when no class lies between them
+PLAUSIBLE_RAMP = 40.0  # deg: a requested class that needs more even as a plain ramp cannot fit
+SEARCH_CELLS = 2048  # slopes are estimated on about this many 40 m cells
 
 
 def network_step(n: int) -> int:
@@ -103,7 +104,7 @@ def class_targets(shares: dict[str, float], transition: float = 0.0) -> tuple[np
     p = p / p.sum()
     nz = np.flatnonzero(p > 0)
     empty = np.zeros(p.size, bool)
-    empty[nz[0] + 1:nz[-1]] = True
+    empty[nz[0] + 1 : nz[-1]] = True
     empty &= p == 0
     if not empty.any():
         return p, empty
@@ -125,20 +126,26 @@ def ramp_slopes(targets: np.ndarray, side: float) -> dict[str, float]:
     """Slope (deg) each class between the lowest and highest needs as one straight ramp across
     the tile (its height range over its share of the side): no arrangement is gentler."""
     nz = np.flatnonzero(targets > 0)
-    return {CLASS_NAMES[i]: float(np.degrees(np.arctan(CLASS_RANGES[i] / (targets[i] * side))))
-            for i in range(nz[0] + 1, nz[-1])}
+    return {
+        CLASS_NAMES[i]: float(np.degrees(np.arctan(CLASS_RANGES[i] / (targets[i] * side))))
+        for i in range(nz[0] + 1, nz[-1])
+    }
 
 
 def network_elevations(shares: dict[str, float], rng: np.random.Generator, n: int = 8) -> np.ndarray:
     """(9, 9) elevations in metres whose class distribution follows ``shares`` (transitions
     included), tilted the more the steeper the shares make the tile."""
-    side = 2 ** n * CELLSIZE
-    targets, _ = class_targets(shares, min(NETWORK_TRANSITION * prior_transition(shares, side), MAX_TRANSITION))
+    side = 2**n * CELLSIZE
+    targets, _ = class_targets(
+        shares, min(NETWORK_TRANSITION * prior_transition(shares, side), MAX_TRANSITION)
+    )
     demand = max(np.tan(np.radians(list(ramp_slopes(targets, side).values()) or [0.0])))
-    field = gaussian_filter(rng.standard_normal((NETWORK_SIZE, NETWORK_SIZE)), NETWORK_SMOOTHING, mode="reflect")
+    field = gaussian_filter(
+        rng.standard_normal((NETWORK_SIZE, NETWORK_SIZE)), NETWORK_SMOOTHING, mode="reflect"
+    )
     field /= field.std() + 1e-12
     angle = rng.uniform(0, 2 * np.pi)
-    yy, xx = np.mgrid[-1:1:NETWORK_SIZE * 1j, -1:1:NETWORK_SIZE * 1j]
+    yy, xx = np.mgrid[-1 : 1 : NETWORK_SIZE * 1j, -1 : 1 : NETWORK_SIZE * 1j]
     field += (TILT + TILT_PER_DEMAND * demand) * (np.cos(angle) * xx + np.sin(angle) * yy)
     ranks = np.empty(field.size)
     ranks[np.argsort(field, axis=None, kind="stable")] = (np.arange(field.size) + 0.5) / field.size
@@ -172,7 +179,7 @@ def _displace(dem, y, x, avg, scale, noise, lut):
 
     float32 throughout: mixing in float64 costs a third of the kernel's time."""
     i = min(max(np.int32(avg * np.float32(1.0 / RELIEF_LUT_STEP)), 0), lut.size - 1)
-    u = np.float32(noise[y * dem.shape[1] + x]) * np.float32(2.0 ** -31) - np.float32(1.0)
+    u = np.float32(noise[y * dem.shape[1] + x]) * np.float32(2.0**-31) - np.float32(1.0)
     dem[y, x] = avg + scale * lut[i] * u
 
 
@@ -226,19 +233,29 @@ def _displace_level(dem, step, scale, noise, lut):
     for y in range(half, size, step):
         for x in range(half, size, step):
             if smooth and y >= h3 and x >= h3 and y + h3 < size and x + h3 < size:
-                avg = _four_point(_row_point(dem, y - h3, x, half, h3), _row_point(dem, y - half, x, half, h3),
-                                  _row_point(dem, y + half, x, half, h3), _row_point(dem, y + h3, x, half, h3))
+                avg = _four_point(
+                    _row_point(dem, y - h3, x, half, h3),
+                    _row_point(dem, y - half, x, half, h3),
+                    _row_point(dem, y + half, x, half, h3),
+                    _row_point(dem, y + h3, x, half, h3),
+                )
             else:
-                avg = quarter * (dem[y - half, x - half] + dem[y - half, x + half]
-                                 + dem[y + half, x - half] + dem[y + half, x + half])
+                avg = quarter * (
+                    dem[y - half, x - half]
+                    + dem[y - half, x + half]
+                    + dem[y + half, x - half]
+                    + dem[y + half, x + half]
+                )
             _displace(dem, y, x, avg, scale, noise, lut)
     # square: edge midpoints; the grid's border has three neighbours, not four
     for y in range(0, size, half):
         x0 = half if (y // half) % 2 == 0 else 0
         for x in range(x0, size, step):
             if smooth and y >= h3 and x >= h3 and y + h3 < size and x + h3 < size:
-                avg = half_ * (_four_point(dem[y - h3, x], dem[y - half, x], dem[y + half, x], dem[y + h3, x])
-                               + _four_point(dem[y, x - h3], dem[y, x - half], dem[y, x + half], dem[y, x + h3]))
+                avg = half_ * (
+                    _four_point(dem[y - h3, x], dem[y - half, x], dem[y + half, x], dem[y + h3, x])
+                    + _four_point(dem[y, x - h3], dem[y, x - half], dem[y, x + half], dem[y, x + h3])
+                )
             elif y == 0 or y == size - 1 or x == 0 or x == size - 1:
                 avg = _edge_average(dem, y, x, half, size)
             else:
@@ -268,15 +285,20 @@ def relief_table(relief: dict[str, float] | None = None) -> np.ndarray:
     return np.interp(z, centres, [relief[c] for c in CLASS_NAMES]).astype(np.float32)
 
 
-def midpoint_displacement(network: np.ndarray, n: int, roughness: float,
-                          rng: np.random.Generator, relief: dict[str, float] | None = None) -> np.ndarray:
+def midpoint_displacement(
+    network: np.ndarray,
+    n: int,
+    roughness: float,
+    rng: np.random.Generator,
+    relief: dict[str, float] | None = None,
+) -> np.ndarray:
     """(2**n+1)² DEM (float32, m) grown from a 9 x 9 ``network`` that it leaves unchanged.
 
     The random value added at a cell lies in [-k, k]; k is the relief of the local elevation
     class (``relief``, default CLASS_RELIEF) at the 640 m reference spacing, shrinking by
     2**-roughness per level.
     """
-    size = 2 ** n + 1
+    size = 2**n + 1
     step = network_step(n)
     dem = np.zeros((size, size), np.float32)
     dem[::step, ::step] = network
@@ -288,24 +310,25 @@ def midpoint_displacement(network: np.ndarray, n: int, roughness: float,
     return dem
 
 
-
 # --- conditioning ---------------------------------------------------------------------------
+
 
 @dataclass
 class Terrain:
     """The ADTM and what the report says about it."""
-    dem: np.ndarray                  # float32 (rows, cols), m
-    network: np.ndarray              # the 9 x 9 network as it stands in the DEM
-    targets: dict[str, float]        # class shares fitted (the requested ones, transitions)
-    transition_share: float          # share of the cells in transition classes
-    valley_scale: float              # valleys' depth relative to the eroded surface
-    routing: np.ndarray              # float32, the drained surface before the remap (same order)
+
+    dem: np.ndarray  # float32 (rows, cols), m
+    network: np.ndarray  # the 9 x 9 network as it stands in the DEM
+    targets: dict[str, float]  # class shares fitted (the requested ones, transitions)
+    transition_share: float  # share of the cells in transition classes
+    valley_scale: float  # valleys' depth relative to the eroded surface
+    routing: np.ndarray  # float32, the drained surface before the remap (same order)
     notes: list[str] = field(default_factory=list)
 
 
 def artificial_dem(shares: dict[str, float], n: int, roughness: float, rng: np.random.Generator) -> Terrain:
     """The conditioned ADTM of (2**n + 1)² cells whose elevation classes hold ``shares``."""
-    side = 2 ** n * CELLSIZE
+    side = 2**n * CELLSIZE
     network = network_elevations(shares, rng, n)
     u, lattice, info = conditioned_surface(network, shares, n, roughness, rng)
     targets, empty = class_targets(shares, info["transition"])
@@ -314,27 +337,41 @@ def artificial_dem(shares: dict[str, float], n: int, roughness: float, rng: np.r
     notes = []
     if empty.any():
         names = ", ".join(c for c, e in zip(CLASS_NAMES, empty) if e)
-        notes.append(f"elevation: {names} (not requested, between requested classes) take "
-                     f"{info['transition']:.1%} of the cells as a transition at a median slope of about "
-                     f"{TRANSITION_SLOPE:g} deg; the requested classes keep their proportions")
+        notes.append(
+            f"elevation: {names} (not requested, between requested classes) take "
+            f"{info['transition']:.1%} of the cells as a transition at a median slope of about "
+            f"{TRANSITION_SLOPE:g} deg; the requested classes keep their proportions"
+        )
         if info["transition"] >= MAX_TRANSITION - 1e-9:
-            notes.append(f"elevation: the transition is capped at {MAX_TRANSITION:.0%} of the cells; "
-                         "it is steeper than real land here")
+            notes.append(
+                f"elevation: the transition is capped at {MAX_TRANSITION:.0%} of the cells; "
+                "it is steeper than real land here"
+            )
     for c, slope in ramp_slopes(targets, side).items():
         if slope > PLAUSIBLE_RAMP and not empty[CLASS_NAMES.index(c)]:
-            notes.append(f"elevation: {c} ({targets[CLASS_NAMES.index(c)]:.1%}) spans "
-                         f"{CLASS_RANGES[CLASS_NAMES.index(c)]:g} m: even as one straight slope across the "
-                         f"tile it needs {slope:.0f} deg; the requested shares cannot fit at plausible slopes "
-                         "(a larger n or more of that class would)")
-    return Terrain(dem, dem[::step, ::step].copy(), {c: float(v) for c, v in zip(CLASS_NAMES, targets)},
-                   float(info["transition"]), float(info["valley_scale"]), u, notes)
+            notes.append(
+                f"elevation: {c} ({targets[CLASS_NAMES.index(c)]:.1%}) spans "
+                f"{CLASS_RANGES[CLASS_NAMES.index(c)]:g} m: even as one straight slope across the "
+                f"tile it needs {slope:.0f} deg; the requested shares cannot fit at plausible slopes "
+                "(a larger n or more of that class would)"
+            )
+    return Terrain(
+        dem,
+        dem[::step, ::step].copy(),
+        {c: float(v) for c, v in zip(CLASS_NAMES, targets)},
+        float(info["transition"]),
+        float(info["valley_scale"]),
+        u,
+        notes,
+    )
 
 
-def conditioned_surface(network: np.ndarray, shares: dict[str, float], n: int, roughness: float,
-                        rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict]:
+def conditioned_surface(
+    network: np.ndarray, shares: dict[str, float], n: int, roughness: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, dict]:
     """The drained surface (float32, raw metres, before the class remap), its 40 m lattice,
     and the transition share and valley scale chosen for it."""
-    size = 2 ** n + 1
+    size = 2**n + 1
     side = (size - 1) * CELLSIZE
     step = network_step(n)
     dem = np.zeros((size, size), np.float32)
@@ -343,15 +380,17 @@ def conditioned_surface(network: np.ndarray, shares: dict[str, float], n: int, r
     scale = (step * CELLSIZE / REFERENCE_SPACING) ** roughness
     lut = relief_table()
     last = max(1, int(LAST_EROSION_SPACING // CELLSIZE))
-    flow_rng = np.random.default_rng(rng.integers(2 ** 63))
+    flow_rng = np.random.default_rng(rng.integers(2**63))
     while step > last:
         _displace_level(dem, step, scale, noise, lut)
         step //= 2
-        scale *= np.float32(2.0 ** -roughness)
+        scale *= np.float32(2.0**-roughness)
         sub = np.ascontiguousarray(dem[::step, ::step])
         _relax(sub, RELAX_PASSES)
         k_dt = EROSION_K_DT * max(1.0, step * CELLSIZE / COARSE_SPACING) ** COARSE_EROSION
-        flow = hydrology.erode(sub, step * CELLSIZE, EROSION_STEPS, k_dt, EROSION_M, EROSION_DIFFUSION, flow_rng)
+        flow = hydrology.erode(
+            sub, step * CELLSIZE, EROSION_STEPS, k_dt, EROSION_M, EROSION_DIFFUSION, flow_rng
+        )
         _relax(sub, RELAX_PASSES)
         hydrology.drain_along(sub, flow.receivers, flow.order)
         dem[::step, ::step] = sub
@@ -374,15 +413,16 @@ def _relax(z: np.ndarray, passes: int) -> None:
 
 def _smooth(z: np.ndarray, sigma_cells: float) -> np.ndarray:
     """Gaussian-like smoothing in O(n) whatever its width: three box filters."""
-    w = max(1, int(round(np.sqrt(4.0 * sigma_cells ** 2 + 1.0))))  # 3 boxes of w: variance 3 (w² - 1) / 12
+    w = max(1, int(round(np.sqrt(4.0 * sigma_cells**2 + 1.0))))  # 3 boxes of w: variance 3 (w² - 1) / 12
     out = z.astype(np.float32)
     for _ in range(3):
         out = uniform_filter(out, w, mode="nearest")
     return out
 
 
-def _fit_relief(sub: np.ndarray, shares: dict[str, float], cellsize: float, side: float,
-                roughness: float) -> tuple[np.ndarray, dict]:
+def _fit_relief(
+    sub: np.ndarray, shares: dict[str, float], cellsize: float, side: float, roughness: float
+) -> tuple[np.ndarray, dict]:
     """Scale the valleys of the 40 m lattice so the class remap leaves real-land slopes; choose
     the transition share. Returns the drained lattice and {transition, valley_scale}."""
     trend = _smooth(sub, TREND_SIGMA / cellsize)
@@ -392,16 +432,23 @@ def _fit_relief(sub: np.ndarray, shares: dict[str, float], cellsize: float, side
     # the remap's stretch on the trend: valleys are added in metres, not stretched with it
     t0 = prior_transition(shares, side)
     targets0, empty = class_targets(shares, t0)
-    xs, ys = _knots(np.sort(trend[::2, ::2], axis=None), float(trend.min()), float(trend.max()), targets0, side)
+    xs, ys = _knots(
+        np.sort(trend[::2, ::2], axis=None), float(trend.min()), float(trend.max()), targets0, side
+    )
     stretch = np.maximum(_hermite_slope(trend, xs, ys, _pchip_slopes(xs, ys)), np.float32(1e-3))
     search = _Search(trend, valleys, small, stretch, cellsize)
 
     def blend_ok(q, t):
         z, s = search.slopes(q, shares, t, side)
         relief = float(z.max() - z.min())
-        target = np.degrees(np.arctan(RELIEF_SLOPE * 2.0 ** (1.0 - roughness) * relief / min(side, REFERENCE_TILE)))
-        return (np.median(s) <= min(target, MAX_MEDIAN_SLOPE) and np.percentile(s, 90) <= MAX_P90_SLOPE
-                and np.mean(s > STEEP_SLOPE) <= MAX_STEEP_SHARE)
+        target = np.degrees(
+            np.arctan(RELIEF_SLOPE * 2.0 ** (1.0 - roughness) * relief / min(side, REFERENCE_TILE))
+        )
+        return (
+            np.median(s) <= min(target, MAX_MEDIAN_SLOPE)
+            and np.percentile(s, 90) <= MAX_P90_SLOPE
+            and np.mean(s > STEEP_SLOPE) <= MAX_STEEP_SHARE
+        )
 
     t = search.transition(1.0, shares, side, t0) if empty.any() else 0.0
     lo, hi = VALLEY_SCALE
@@ -432,7 +479,7 @@ class _Search:
     def __init__(self, trend, valleys, small, stretch, cellsize):
         m = trend.shape[0]
         stride = max(1, int(round(np.sqrt((m - 2) ** 2 / SEARCH_CELLS))))
-        r, c = np.mgrid[1:m - 1:stride, 1:m - 1:stride]
+        r, c = np.mgrid[1 : m - 1 : stride, 1 : m - 1 : stride]
         centre = (r * m + c).ravel()
         offs = np.array([dr * m + dc for dr in (-1, 0, 1) for dc in (-1, 0, 1)])
         idx = centre[:, None] + offs[None, :]
@@ -467,6 +514,7 @@ class _Search:
                 if band.sum() > 10 and np.median(s[band]) > TRANSITION_SLOPE:
                     return False
             return True
+
         lo, hi = 0.0, MAX_TRANSITION
         t = max(t0, 0.005)
         while hi - lo > 0.01:
@@ -535,7 +583,7 @@ def _texture(dem: np.ndarray, lattice: np.ndarray, rng: np.random.Generator) -> 
     k = (dem.shape[0] - 1) // (lattice.shape[0] - 1)
     if k > 1:
         curv = gaussian_filter(np.abs(laplace(lattice)), 1.0, mode="nearest").astype(np.float32)
-        amp = np.repeat(np.repeat(curv * np.float32(TEXTURE), k, 0), k, 1)[:dem.shape[0], :dem.shape[1]]
+        amp = np.repeat(np.repeat(curv * np.float32(TEXTURE), k, 0), k, 1)[: dem.shape[0], : dem.shape[1]]
         dem += amp * (rng.random(dem.shape, dtype=np.float32) * np.float32(2.0) - np.float32(1.0))
     tmp = np.empty_like(dem)
     for _ in range(FINAL_PASSES):
@@ -546,8 +594,10 @@ def _texture(dem: np.ndarray, lattice: np.ndarray, rng: np.random.Generator) -> 
 
 # --- the class remap ------------------------------------------------------------------------
 
-def _knots(sorted_u: np.ndarray, lo_u: float, hi_u: float, targets: np.ndarray,
-           side: float) -> tuple[np.ndarray, np.ndarray]:
+
+def _knots(
+    sorted_u: np.ndarray, lo_u: float, hi_u: float, targets: np.ndarray, side: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Increasing knots (raw height -> m): the class boundaries at the quantiles of their
     cumulative shares; the lowest and highest class reach as far as the next class's density
     (cells per metre) would take them, or END_SLOPE across their share of the side."""
@@ -572,7 +622,10 @@ def _knots(sorted_u: np.ndarray, lo_u: float, hi_u: float, targets: np.ndarray,
             e_top = min(xs[-1] - xs[-2], targets[last] * ramp)
         ys = [ys[0] - min(e_bot, ys[0] - lo_c)] + ys + [ys[-1] + min(e_top, (hi_c - ys[-1]) * TOP_REACH)]
     else:  # one class: the raw range, inside the class
-        y0, y1 = max(lo_u, lo_c), min(hi_u, lo_c + (hi_c - lo_c) * (TOP_REACH if last == len(CLASS_NAMES) - 1 else 1.0))
+        y0, y1 = (
+            max(lo_u, lo_c),
+            min(hi_u, lo_c + (hi_c - lo_c) * (TOP_REACH if last == len(CLASS_NAMES) - 1 else 1.0)),
+        )
         if y1 <= y0:  # a field outside its class: into the middle of the class
             mid = 0.5 * (lo_c + hi_c)
             half = min(0.5 * (hi_u - lo_u), 0.45 * (hi_c - lo_c))
@@ -615,8 +668,12 @@ def _hermite(u, xs, ys, ms):
         t = (v - xs[j]) / h
         t2 = t * t
         t3 = t2 * t
-        of[i] = ((2 * t3 - 3 * t2 + 1) * ys[j] + (t3 - 2 * t2 + t) * h * ms[j]
-                 + (3 * t2 - 2 * t3) * ys[j + 1] + (t3 - t2) * h * ms[j + 1])
+        of[i] = (
+            (2 * t3 - 3 * t2 + 1) * ys[j]
+            + (t3 - 2 * t2 + t) * h * ms[j]
+            + (3 * t2 - 2 * t3) * ys[j + 1]
+            + (t3 - t2) * h * ms[j + 1]
+        )
     return out
 
 
@@ -635,8 +692,11 @@ def _hermite_slope(u, xs, ys, ms):
         h = xs[j + 1] - xs[j]
         t = (v - xs[j]) / h
         t2 = t * t
-        of[i] = ((6 * t2 - 6 * t) * (ys[j] - ys[j + 1]) / h + (3 * t2 - 4 * t + 1) * ms[j]
-                 + (3 * t2 - 2 * t) * ms[j + 1])
+        of[i] = (
+            (6 * t2 - 6 * t) * (ys[j] - ys[j + 1]) / h
+            + (3 * t2 - 4 * t + 1) * ms[j]
+            + (3 * t2 - 2 * t) * ms[j + 1]
+        )
     return out
 
 
@@ -662,9 +722,9 @@ def fbm(shape: tuple[int, int], roughness: float, rng: np.random.Generator) -> n
     """Plain random midpoint displacement (NLMpy's ``mpd``): a fractal field in [0, 1] of
     ``shape``, from random corners, random range shrinking by 2**-roughness per level."""
     n = max(1, int(np.ceil(np.log2(max(shape) - 1)))) if max(shape) > 2 else 1
-    size = 2 ** n + 1
+    size = 2**n + 1
     field = np.zeros((size, size), np.float32)
-    field[::size - 1, ::size - 1] = rng.random((2, 2))
+    field[:: size - 1, :: size - 1] = rng.random((2, 2))
     noise = rng.bit_generator.random_raw(size * size // 2 + 1).view(np.uint32)
     flat = np.ones(1, np.float32)
     _diamond_square(field, size - 1, 1.0, roughness, noise, flat)

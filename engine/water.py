@@ -19,6 +19,7 @@ exactly as many cells as the water share asks.
 - Drainage is then restored along the routing tree (every cell above the cell it drains to,
   lakes excepted), so there are closed depressions only under lakes.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -59,16 +60,16 @@ MAX_SITES = 60
 
 @dataclass
 class Lake:
-    level: float     # m
+    level: float  # m
     cells: int
-    row: int         # the dam site (where it spills)
+    row: int  # the dam site (where it spills)
     col: int
 
 
 @dataclass
 class Water:
-    mask: np.ndarray                 # bool, the water cells
-    lakes: np.ndarray                # int32, 0 or the lake's number (1...)
+    mask: np.ndarray  # bool, the water cells
+    lakes: np.ndarray  # int32, 0 or the lake's number (1...)
     lake_list: list[Lake] = field(default_factory=list)
     river: np.ndarray | None = None  # bool, river cells
     main_river_km: float = 0.0
@@ -171,7 +172,7 @@ def _lakes(dem, routing, flow, count, water, cellsize) -> int:
     """Fill valleys with ``count`` cells of lake, one dam site after another, lowest sites first
     (water first, lowest ground); returns the cells placed (fewer when no site holds more)."""
     rows, cols = dem.shape
-    area_cells = (flow.area / cellsize ** 2).reshape(dem.shape)
+    area_cells = (flow.area / cellsize**2).reshape(dem.shape)
     r, c = np.mgrid[0:rows, 0:cols]
     margin = max(EDGE_MARGIN, rows // 16)
     inner = (r >= margin) & (c >= margin) & (r < rows - margin) & (c < cols - margin)
@@ -187,13 +188,14 @@ def _lakes(dem, routing, flow, count, water, cellsize) -> int:
         sites = np.flatnonzero((free & (area_cells >= need * LAKE_CATCHMENT)).ravel())
         sites = sites[np.argsort(routing.ravel()[sites], kind="stable")]
         placed = False
-        for site in sites[:MAX_SITES - tried]:
+        for site in sites[: MAX_SITES - tried]:
             tried += 1
-            taken, level, state = _fill_lake(dem, routing, flow.receivers, flow.order, int(site), need, water.lakes,
-                                             DAM_RADIUS, EDGE_GAP)
+            taken, level, state = _fill_lake(
+                dem, routing, flow.receivers, flow.order, int(site), need, water.lakes, DAM_RADIUS, EDGE_GAP
+            )
             # lower than the valley holds it: dig at most MAX_DIG, the higher cells stay land
             z = dem.ravel()[taken]
-            taken = taken[:int(np.searchsorted(np.maximum.accumulate(z), level + MAX_DIG, side="right"))]
+            taken = taken[: int(np.searchsorted(np.maximum.accumulate(z), level + MAX_DIG, side="right"))]
             if taken.size >= smallest:
                 taken = _without_islets(taken, dem.shape)
                 number = len(water.lake_list) + 1
@@ -201,7 +203,9 @@ def _lakes(dem, routing, flow, count, water, cellsize) -> int:
                 _apply_lake(dem, water.lakes, taken, level, state, int(site), number, DAM_RADIUS, EDGE_GAP)
                 if top - level > 0.5:
                     _taper_shore(dem, water.lakes == number, water.lakes > 0, level)
-                water.lake_list.append(Lake(float(level), int(taken.size), int(site) // cols, int(site) % cols))
+                water.lake_list.append(
+                    Lake(float(level), int(taken.size), int(site) // cols, int(site) % cols)
+                )
                 left -= taken.size
                 placed = True
                 break
@@ -227,6 +231,7 @@ def _accumulate(rec, order, weight):
 
 def _near(mask: np.ndarray, d: int) -> np.ndarray:
     from scipy.ndimage import binary_dilation
+
     return binary_dilation(mask, iterations=d)
 
 
@@ -342,6 +347,7 @@ def _without_islets(taken: np.ndarray, shape) -> np.ndarray:
     """Islets of ISLET_CELLS or fewer inside a lake (the texture's bumps on a flat valley
     floor) go under water; as many of the lake's highest cells (the last taken) give way."""
     from scipy.ndimage import binary_fill_holes, label
+
     rows, cols = shape
     lake = np.zeros(rows * cols, bool)
     lake[taken] = True
@@ -359,13 +365,14 @@ def _without_islets(taken: np.ndarray, shape) -> np.ndarray:
     add = (hr + r0) * cols + (hc + c0)
     if add.size == 0 or add.size >= taken.size:
         return taken
-    return np.concatenate([taken[:taken.size - add.size], add]).astype(taken.dtype)
+    return np.concatenate([taken[: taken.size - add.size], add]).astype(taken.dtype)
 
 
 def _taper_shore(dem: np.ndarray, lake: np.ndarray, any_lake: np.ndarray, level: float) -> None:
     """Where a lake was dug below its ground (its spill level lower than its highest cell),
     the ground around it falls to the lake over SHORE_CELLS instead of ending in a step."""
     from scipy.ndimage import distance_transform_edt
+
     rows, cols = lake.shape
     rr, cc = np.nonzero(lake)
     pad = SHORE_CELLS + 1

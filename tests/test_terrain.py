@@ -1,5 +1,6 @@
 """The ADTM: spatial-network midpoint displacement, conditioned (engine.terrain), and the flow
 kernels under it (engine.hydrology): network kept by the MPD, classes met, drained, same bytes."""
+
 import hashlib
 import subprocess
 import sys
@@ -21,7 +22,7 @@ def test_midpoint_displacement_never_changes_the_network():
     for n in (5, 8, 10):
         dem = terrain.midpoint_displacement(network, n, 1.0, np.random.default_rng(1))
         step = 2 ** (n - 3)
-        assert dem.shape == (2 ** n + 1,) * 2
+        assert dem.shape == (2**n + 1,) * 2
         np.testing.assert_array_equal(dem[::step, ::step], network.astype(np.float32))
 
 
@@ -72,12 +73,19 @@ def test_same_seed_same_bytes_other_seed_other_terrain():
 
 
 def test_same_bytes_in_another_process():
-    code = ("import hashlib, numpy as np; from engine.terrain import artificial_dem; "
-            "print(hashlib.sha256(artificial_dem({'lowland': 0.3, 'hills': 0.5, 'alps': 0.2}, 7, 1.0, "
-            "np.random.default_rng(4)).dem.tobytes()).hexdigest())")
-    here = hashlib.sha256(terrain.artificial_dem({"lowland": 0.3, "hills": 0.5, "alps": 0.2}, 7, 1.0,
-                                                 np.random.default_rng(4)).dem.tobytes()).hexdigest()
-    there = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout.strip()
+    code = (
+        "import hashlib, numpy as np; from engine.terrain import artificial_dem; "
+        "print(hashlib.sha256(artificial_dem({'lowland': 0.3, 'hills': 0.5, 'alps': 0.2}, 7, 1.0, "
+        "np.random.default_rng(4)).dem.tobytes()).hexdigest())"
+    )
+    here = hashlib.sha256(
+        terrain.artificial_dem(
+            {"lowland": 0.3, "hills": 0.5, "alps": 0.2}, 7, 1.0, np.random.default_rng(4)
+        ).dem.tobytes()
+    ).hexdigest()
+    there = subprocess.run(
+        [sys.executable, "-c", code], check=True, capture_output=True, text=True
+    ).stdout.strip()
     assert here == there
 
 
@@ -86,12 +94,14 @@ def test_roughness_makes_rougher_terrain():
         dem = terrain.artificial_dem({"hills": 1.0}, 8, r, np.random.default_rng(4)).dem
         gy, gx = np.gradient(dem.astype(float))
         return np.hypot(gx, gy).mean()
+
     assert mean_slope(0.6) > mean_slope(1.4)
 
 
 def test_mountains_cluster():
     """The high network nodes touch each other: one massif, not scattered peaks."""
     from scipy.ndimage import label
+
     net = terrain.network_elevations({"lowland": 0.7, "hills": 0.3}, np.random.default_rng(5), 8)
     high = net >= 100
     _, groups = label(high)
@@ -102,19 +112,27 @@ def test_steep_shares_tilt_the_network_into_one_mountainside():
     """Shares that need steep ground come as one slope across the tile (contours nearly
     straight), not as scattered peaks."""
     gentle = terrain.network_elevations({"lowland": 0.5, "hills": 0.5}, np.random.default_rng(2), 8)
-    steep = terrain.network_elevations({"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3},
-                                       np.random.default_rng(2), 8)
+    steep = terrain.network_elevations(
+        {"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3}, np.random.default_rng(2), 8
+    )
     yy, xx = np.mgrid[0:9, 0:9]
-    fit = lambda z: 1 - np.linalg.lstsq(np.c_[xx.ravel(), yy.ravel(), np.ones(81)], z.ravel(), rcond=None)[1][0] \
-        / ((z - z.mean()) ** 2).sum()
+
+    def fit(z):  # R² of a plane
+        residual = np.linalg.lstsq(np.c_[xx.ravel(), yy.ravel(), np.ones(81)], z.ravel(), rcond=None)[1][0]
+        return 1 - residual / ((z - z.mean()) ** 2).sum()
+
     assert fit(steep) > 0.9 and fit(steep) > fit(gentle)
 
 
 def test_the_report_says_when_shares_cannot_fit():
     """11 % mountains between lowland and high mountains spans 1000 m: at 5 km no slope of
     real land holds it."""
-    ter = terrain.artificial_dem({"lowland": 0.35, "mountains": 0.11, "high_mountains": 0.5, "alps": 0.04},
-                                 8, 1.0, np.random.default_rng(1))
+    ter = terrain.artificial_dem(
+        {"lowland": 0.35, "mountains": 0.11, "high_mountains": 0.5, "alps": 0.04},
+        8,
+        1.0,
+        np.random.default_rng(1),
+    )
     assert any("cannot fit at plausible slopes" in n and "mountains" in n for n in ter.notes)
     ok = terrain.artificial_dem({"lowland": 0.5, "hills": 0.5}, 8, 1.0, np.random.default_rng(1))
     assert not ok.notes
@@ -128,6 +146,7 @@ def test_fbm_is_a_unit_field():
 def test_report_holds_the_network_as_it_stands_in_the_dem():
     from engine.landscape import generate
     from engine.spec import preset_spec
+
     ls = generate(preset_spec("DE14", n=7))
     net = np.array(ls.report["elevation"]["network"])
     step = ls.report["elevation"]["network_step"]
@@ -136,6 +155,7 @@ def test_report_holds_the_network_as_it_stands_in_the_dem():
 
 
 # --- hydrology kernels ----------------------------------------------------------------------
+
 
 def _bowl(size=33):
     yy, xx = np.mgrid[0:size, 0:size] - size // 2
@@ -157,7 +177,10 @@ def test_fill_and_breach_leave_every_cell_a_way_down():
     rng = np.random.default_rng(0)
     for _ in range(3):
         z = (rng.random((40, 50)) * 10).astype(np.float32)
-        for make in (lambda a: hydrology.fill_drained(a), lambda a: hydrology.breach_drained(a, np.float32(0.3))):
+        for make in (
+            lambda a: hydrology.fill_drained(a),
+            lambda a: hydrology.breach_drained(a, np.float32(0.3)),
+        ):
             a = z.copy()
             make(a)
             flow = hydrology.Flow(a, 20.0)

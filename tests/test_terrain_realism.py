@@ -1,6 +1,7 @@
 """Terrain that drains like real land (issue 9), checked as the issue says: on the four presets,
 on the issue's mixes and on random mixes, at n = 8 and n = 10, with the same measures taken on
 real DEMs (Big Tujunga, SRTM; benchmarks/reference_dems.py)."""
+
 import functools
 import hashlib
 import subprocess
@@ -18,12 +19,23 @@ from engine.spec import ELEVATION_CLASSES, parse_spec, preset_spec
 from engine.suitability import slope_degrees
 
 CLASSES = tuple(ELEVATION_CLASSES)
-BASE = {"arable_land": 0.3, "artificial_surfaces": 0.05, "forest": 0.38, "open_spaces": 0.02, "pastures": 0.2,
-        "permanent_crops": 0.0, "semi_natural_vegetation": 0.03, "shrubs_herbaceous": 0.0, "water_bodies": 0.02}
-MIXES = {"hills+alps": {"hills": 0.87, "alps": 0.13},          # the issue's wall mixes
-         "lowland+high": {"lowland": 0.6, "high_mountains": 0.4},
-         "alpine": {"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3},
-         "DE14-like": {"lowland": 0.1, "hills": 0.7, "mountains": 0.2}}
+BASE = {
+    "arable_land": 0.3,
+    "artificial_surfaces": 0.05,
+    "forest": 0.38,
+    "open_spaces": 0.02,
+    "pastures": 0.2,
+    "permanent_crops": 0.0,
+    "semi_natural_vegetation": 0.03,
+    "shrubs_herbaceous": 0.0,
+    "water_bodies": 0.02,
+}
+MIXES = {
+    "hills+alps": {"hills": 0.87, "alps": 0.13},  # the issue's wall mixes
+    "lowland+high": {"lowland": 0.6, "high_mountains": 0.4},
+    "alpine": {"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3},
+    "DE14-like": {"lowland": 0.1, "hills": 0.7, "mountains": 0.2},
+}
 PRESETS = ("RO024", "MT00", "DE14", "SE061")
 
 
@@ -36,8 +48,14 @@ def random_mix(i: int) -> dict[str, float]:
     return {c: round(float(x / v.sum()), 4) for c, x in zip(CLASSES, v)}
 
 
-CASES = ([(p, 8) for p in PRESETS] + [(m, 8) for m in MIXES] + [(f"random{i}", 8) for i in range(6)]
-         + [(p, 10) for p in PRESETS] + [(m, 10) for m in MIXES] + [(f"random{i}", 10) for i in range(2)])
+CASES = (
+    [(p, 8) for p in PRESETS]
+    + [(m, 8) for m in MIXES]
+    + [(f"random{i}", 8) for i in range(6)]
+    + [(p, 10) for p in PRESETS]
+    + [(m, 10) for m in MIXES]
+    + [(f"random{i}", 10) for i in range(2)]
+)
 
 
 HILLS = [("DE14-like", 8), ("DE14-like", 10), ("DE14", 8), ("DE14", 10)]
@@ -49,7 +67,9 @@ def spec_of(name: str, n: int):
     shares = MIXES.get(name) or random_mix(int(name.removeprefix("random")))
     total = sum(shares.values())
     elevation = {c: shares.get(c, 0.0) / total for c in CLASSES}
-    return parse_spec({"region": "X", "n": n, "seed": 11, "elevation": elevation, "scenarios": {"baseline": BASE}})
+    return parse_spec(
+        {"region": "X", "n": n, "seed": 11, "elevation": elevation, "scenarios": {"baseline": BASE}}
+    )
 
 
 @functools.lru_cache(maxsize=None)
@@ -57,7 +77,9 @@ def case(name: str, n: int):
     """(landscape, its measures), generated once per session."""
     ls = generate(spec_of(name, n))
     water = ls.baseline.landuse == CODES["water_bodies"]
-    m = dem_metrics.terrain_metrics(ls.dem, ls.cellsize, water=water, step=2 ** (n - 3), lakes=ls.water.lakes > 0)
+    m = dem_metrics.terrain_metrics(
+        ls.dem, ls.cellsize, water=water, step=2 ** (n - 3), lakes=ls.water.lakes > 0
+    )
     return ls, water, m
 
 
@@ -142,7 +164,9 @@ def _longest_extent_km(mask: np.ndarray, cellsize: float) -> float:
     """Length of a connected water body as a user would measure it: the longest of the
     shortest 8-connected paths inside it (two breadth-first passes)."""
     from collections import deque
+
     cells = set(zip(*np.nonzero(mask)))
+
     def farthest(start):
         dist = {start: 0.0}
         q = deque([start])
@@ -158,6 +182,7 @@ def _longest_extent_km(mask: np.ndarray, cellsize: float) -> float:
                         if dist[nb] > dist[far]:
                             far = nb
         return far, dist[far]
+
     a, _ = farthest(next(iter(cells)))
     _, d = farthest(a)
     return d * cellsize / 1000.0
@@ -211,9 +236,9 @@ def test_elevation_class_shares(name, n):
 @pytest.mark.parametrize("name,n", CASES, ids=ids(CASES))
 def test_no_lattice_artefacts_in_a_tile(name, n):
     ls, _, m = case(name, n)
-    assert m["row_parity"] <= 0.05          # diamond-square's every-other-row roughness: gone
+    assert m["row_parity"] <= 0.05  # diamond-square's every-other-row roughness: gone
     if not cannot_fit(ls):  # a cliff the shares force dominates the gradient directions
-        assert m["grain"] <= 0.10           # no preferred axis or diagonal (real DEMs: <= 0.08)
+        assert m["grain"] <= 0.10  # no preferred axis or diagonal (real DEMs: <= 0.08)
 
 
 def test_network_nodes_are_no_outliers():
@@ -227,14 +252,19 @@ def test_network_nodes_are_no_outliers():
 def test_same_bytes_in_another_process():
     ls, _, _ = case("hills+alps", 8)
     here = hashlib.sha256(ls.dem.tobytes() + ls.baseline.landuse.tobytes()).hexdigest()
-    code = ("import hashlib, sys; sys.path.insert(0, 'tests'); from test_terrain_realism import spec_of; "
-            "from engine.landscape import generate; ls = generate(spec_of('hills+alps', 8)); "
-            "print(hashlib.sha256(ls.dem.tobytes() + ls.baseline.landuse.tobytes()).hexdigest())")
-    there = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout.strip()
+    code = (
+        "import hashlib, sys; sys.path.insert(0, 'tests'); from test_terrain_realism import spec_of; "
+        "from engine.landscape import generate; ls = generate(spec_of('hills+alps', 8)); "
+        "print(hashlib.sha256(ls.dem.tobytes() + ls.baseline.landuse.tobytes()).hexdigest())"
+    )
+    there = subprocess.run(
+        [sys.executable, "-c", code], check=True, capture_output=True, text=True
+    ).stdout.strip()
     assert here == there
 
 
 # --- the same measures on real DEMs ---------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def real():
