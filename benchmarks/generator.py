@@ -57,11 +57,11 @@ print(time.time() - t0)
 """
 
 PEAK = """
-import resource
 from engine.landscape import generate
 from engine.spec import preset_spec
 generate(preset_spec("DE14", n=10))
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+# VmHWM: this process image's peak (ru_maxrss would carry the forking parent's over exec)
+print(next(int(x.split()[1]) for x in open("/proc/self/status") if x.startswith("VmHWM")) / 1024)
 """
 
 SHARES = {"lowland": 0.1, "hills": 0.7, "mountains": 0.2}
