@@ -13,19 +13,24 @@ from contextlib import asynccontextmanager
 
 from a2wsgi import WSGIMiddleware
 from fastapi import FastAPI
+from starlette.middleware.cors import CORSMiddleware
 
 from . import errors
-from .api import landscapes, ops, viewer, wpvs
+from .api import crossdomain, docs, landscapes, ops, viewer, wpvs
 from .api.front import CacheFront
 from .logs import configure
 from .metrics import Metrics
-from .middleware import BodyLimit, HeadAsGet, Later, RequestContext, SoapRoute
+from .middleware import BodyLimit, Gzip, HeadAsGet, Later, Ranges, RequestContext, SoapRoute
 from .service import build_store, warm
 from .settings import Settings
 from .soap import make_soap_app
 
 log = logging.getLogger("siat")
 VERSION = "0.2.0"
+#: What a page on another origin may send (beyond CORS's simple headers) and read.
+CORS_REQUEST_HEADERS = ["Content-Type", "SOAPAction", "Range", "If-Range", "If-None-Match", "X-Request-ID"]
+CORS_EXPOSED_HEADERS = ["ETag", "X-Cache", "X-Request-ID", "Content-Range", "Accept-Ranges", "Content-Length",
+                        "Content-Disposition", "Location", "Retry-After"]
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -50,6 +55,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         store.close()
 
     app = FastAPI(title="SIAT landscapes", version=VERSION, lifespan=lifespan,
+                  docs_url=None, redoc_url=None, openapi_url=None,  # app.api.docs: local assets, prefix
                   description="Synthetic SIAT landscapes (3DLG): ESRI ASCII grids and perspective views, "
                               "REST, OGC WPVS and SOAP.")
     app.state.settings = settings
@@ -58,6 +64,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(landscapes.router)
     app.include_router(wpvs.router)
     app.include_router(ops.router)
+    app.include_router(docs.router)
+    app.include_router(crossdomain.router)
     app.include_router(viewer.router)  # schemes, classify, legends, indicators, maps, the pages
     errors.add_handlers(app)
     # the last added is the outermost: a request meets RequestContext first
@@ -65,5 +73,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     app.add_middleware(CacheFront, state=app.state)
     app.add_middleware(HeadAsGet)
+    app.add_middleware(Gzip, enabled=settings.gzip)
+    app.add_middleware(Ranges)
+    app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=settings.cors_methods,
+                       allow_headers=CORS_REQUEST_HEADERS, expose_headers=CORS_EXPOSED_HEADERS, max_age=86400)
     app.add_middleware(RequestContext, state=app.state)
     return app

@@ -1,10 +1,13 @@
 """Every setting of the service, in one place; each from the environment as SIAT_<NAME>."""
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field, field_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+#: A list setting, from a comma-separated variable (SIAT_CORS_ORIGINS=https://a.org,https://b.org).
+Names = Annotated[list[str], NoDecode]
 
 
 class Settings(BaseSettings):
@@ -29,8 +32,24 @@ class Settings(BaseSettings):
                                                           "browser hands Flex no body of another status")
     render_timeout_s: float = Field(30.0, gt=0, description="a view not done by then gets 503 + Retry-After")
     warm: bool = Field(True, description="compile the kernels and start EGL before the first request")
+    cors_origins: Names = Field(["*"], description="origins whose browser pages may read the service "
+                                                  "(CORS); '*' any, 'none' none")
+    cors_methods: Names = Field(["GET", "HEAD"], description="methods a page on another origin may use; add "
+                                                             "POST (with listed origins) for SOAP or specs")
+    crossdomain_domains: Names = Field(["*"], description="Flash Player's /crossdomain.xml: SWF domains that "
+                                                          "may call the service (SOAP included); 'none': no file")
+    gzip: bool = Field(True, description="gzip text answers (grids, XML, JSON) for clients that accept it; "
+                                         "off when a proxy in front compresses")
     log_json: bool = Field(True, description="JSON log lines (one per request)")
     log_level: Literal["debug", "info", "warning", "error", "critical"] = Field("info")
+
+    @field_validator("cors_origins", "cors_methods", "crossdomain_domains", mode="before")
+    @classmethod
+    def _split(cls, v):
+        """Comma-separated; 'none' is the empty list (an empty variable means the default)."""
+        if isinstance(v, str):
+            return [] if v.strip().lower() == "none" else [p.strip() for p in v.split(",") if p.strip()]
+        return v
 
     @field_validator("log_level", mode="before")
     @classmethod

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from urllib.parse import urlsplit
 from collections.abc import Callable
 
 from fastapi import Request, Response
@@ -52,6 +53,18 @@ def public_base(public_url: str | None, header: Callable[[str], str | None], sch
     prefix = first("x-forwarded-prefix")
     prefix = prefix.rstrip("/") if _PREFIX.fullmatch(prefix) else ""
     return f"{proto}://{host}{prefix}"
+
+
+def base_of(request: Request) -> str:
+    """public_base for a FastAPI request, with the app's settings."""
+    return public_base(request.app.state.settings.public_url, request.headers.get, request.url.scheme,
+                       request.headers.get("host"))
+
+
+def prefix_of(request: Request) -> str:
+    """The path the service lives under as clients see it ('' or '/siat'): SIAT_PUBLIC_URL's
+    path, else X-Forwarded-Prefix; for the Location headers and /docs."""
+    return urlsplit(base_of(request)).path.rstrip("/")
 
 
 def _forwarded(value: str | None) -> dict[str, str]:

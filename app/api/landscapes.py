@@ -11,7 +11,7 @@ from engine.landuse import LAND_USES, SUB_LAND_USES
 from engine.store import GRID_FORMATS, VIEW_FORMATS, regions
 
 from ..params import STYLES, split_suffix, view_request
-from .common import cached, not_modified, store_of
+from .common import cached, not_modified, prefix_of, store_of
 
 router = APIRouter(prefix="/api/v1", tags=["landscapes"])
 
@@ -42,8 +42,8 @@ def land_uses() -> dict:
 async def create_landscape(request: Request, spec: Annotated[dict[str, Any], Body(
         description="a landscape spec, as for `siat generate --spec`")]) -> JSONResponse:
     ident = await run_in_threadpool(store_of(request).create, spec)
-    return JSONResponse({"id": ident, "href": f"/api/v1/landscapes/{ident}"}, status_code=201,
-                        headers={"Location": f"/api/v1/landscapes/{ident}"})
+    href = f"{prefix_of(request)}/api/v1/landscapes/{ident}"  # through the proxy's prefix, if any
+    return JSONResponse({"id": ident, "href": href}, status_code=201, headers={"Location": href})
 
 
 @router.get("/landscapes/{ident}", summary="The report of a landscape (generated on first use)")
