@@ -1,18 +1,26 @@
 """The SOAP 1.1 facade (document/literal, spyne) for the SIAT Flex client, at /soap.
 
-Operations: GetView -> the image as base64Binary; GetGrid -> ESRI ASCII text; ListRegions;
-CreateLandscape (a spec as JSON text) -> id. Bad input is a Client fault (HTTP 400), trouble on
-our side a Server fault (HTTP 500), with the REST API's messages. SOAP 1.1 would send 500 for
-both; zeep reads either. Flash Player in a browser hands Flex no body of a non-200 answer, so
-a Flex client there would see "HTTP request error" instead of the message:
-SIAT_SOAP_FAULTS_HTTP_200 sends faults with 200 for it.
+Operations: GetView -> the image as base64Binary (JPEG, or PNG with format=png); GetGrid ->
+ESRI ASCII text; ListRegions; CreateLandscape (a spec as JSON text) -> id. Bad input is a Client
+fault, trouble on our side a Server fault, with the REST API's messages; every fault goes out
+with HTTP 500, as SOAP 1.1 section 6.2 and WS-I Basic Profile R1126 require (suds reads a fault
+only so). Flash Player in a browser hands Flex no body of a non-200 answer, so a Flex client
+there would see "HTTP request error" instead of the message: SIAT_SOAP_FAULTS_HTTP_200 sends
+faults with 200 for it.
 
 SoapGuard stands in front of spyne. It refuses, with a Client fault, a body over the limit and
-anything that is not one well-formed SOAP 1.1 envelope with one operation: any DOCTYPE (XXE,
-entity expansion) in any encoding, an empty body or Body. It parses with a hardened lxml parser
-(no DTD, no entities, no network) and hands spyne UTF-8: spyne's own parser would otherwise end
-such documents in an uncaught 500 or a hung connection. It also answers ?wsdl itself, with the
-service address clients should use (see app.api.common.public_base): spyne caches the first.
+anything that is not one well-formed SOAP envelope with one operation: any DOCTYPE (XXE, entity
+expansion) in any encoding, an empty body or Body. An Envelope of another SOAP version (1.2) is
+a VersionMismatch fault (with SOAP 1.2's Upgrade header naming 1.1), a header entry marked
+mustUnderstand="1" for this node a MustUnderstand fault: the service understands no header
+entries. It parses with a hardened lxml parser (no DTD, no entities, no network) and hands spyne
+UTF-8: spyne's own parser would otherwise end such documents in an uncaught 500 or a hung
+connection. It also answers ?wsdl itself, with the service address clients should use (see
+app.api.common.public_base): spyne caches the first.
+
+Type annotations (xsi:type="xsd:int", as AS3/Flex clients write them) are checked by the schema
+validator, which accepts a type derived from the declared one; spyne's own xsi:type lookup
+(which knows only the WSDL's types) is off.
 """
 from __future__ import annotations
 
@@ -60,14 +68,19 @@ def make_service(store, settings):
     """The spyne service class, bound to ``store``."""
 
     class SiatLandscapes(ServiceBase):
+        # the options added later (poi, background, format) come last: document/literal elements go
+        # in the WSDL's order, so the clients written for the first ones keep working
         @rpc(Unicode(min_occurs=1, nillable=False), Unicode, Unicode, Double, Double, Double, Double, Double,
-             Integer, Integer, Integer, Boolean, Boolean, Unicode, _returns=ByteArray)
+             Integer, Integer, Integer, Boolean, Boolean, Unicode, Unicode, Unicode, Unicode, _returns=ByteArray)
         def GetView(ctx, landscape, scenario, style, yaw, pitch, distance, aov, roll, width, height, quality,
-                    highlight, legend, datetime):
-            """A perspective view as JPEG (base64Binary). Camera as REST /views (deegree3 WPVS)."""
+                    highlight, legend, datetime, poi, background, format):
+            """A perspective view as JPEG or PNG (base64Binary). Camera and options as REST /views
+            (deegree3 WPVS): poi "x,y[,z]" landscape-local metres, background hex RRGGBB, format
+            jpeg (default) or png."""
             given = {"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov,
                      "roll": roll, "width": width, "height": height, "quality": quality,
-                     "highlight": highlight, "legend": legend, "datetime": datetime, "format": "jpeg"}
+                     "highlight": highlight, "legend": legend, "datetime": datetime, "poi": poi,
+                     "background": background, "format": format or "jpeg"}
             try:
                 params = view_params(given, settings.max_size)
                 data, _, _ = store.view(landscape, scenario or "baseline", params)
@@ -110,13 +123,23 @@ def make_service(store, settings):
 
 def make_soap_app(store, settings):
     app = Application([make_service(store, settings)], tns=TNS, name="SiatLandscapes",
-                      in_protocol=Soap11(validator="lxml"), out_protocol=Soap11())
+                      in_protocol=Soap11(validator="lxml", parse_xsi_type=False), out_protocol=Soap11())
     return SoapGuard(WsgiApplication(app), app, settings)
 
 
+SOAP12_ENV = "http://www.w3.org/2003/05/soap-envelope"
+#: SOAP 1.2 Appendix A: a SOAP 1.1 node's VersionMismatch names the envelope it supports.
+UPGRADE = (f'<soap11env:Header><upg:Upgrade xmlns:upg="{SOAP12_ENV}"><upg:SupportedEnvelope '
+           f'qname="ns1:Envelope" xmlns:ns1="{ENV}"/></upg:Upgrade></soap11env:Header>')
+#: A header entry is for this node without an actor, or with SOAP 1.1's "next" actor.
+NEXT_ACTOR = "http://schemas.xmlsoap.org/soap/actor/next"
+FAULT_STATUS = "500 Internal Server Error"  # every fault (SOAP 1.1 section 6.2, WS-I BP R1126)
+
+
 def fault_envelope(code: str, message: str) -> bytes:
+    header = UPGRADE if code == "VersionMismatch" else ""
     return (f"<?xml version='1.0' encoding='UTF-8'?>\n<soap11env:Envelope xmlns:soap11env=\"{ENV}\">"
-            f"<soap11env:Body><soap11env:Fault><faultcode>soap11env:{code}</faultcode>"
+            f"{header}<soap11env:Body><soap11env:Fault><faultcode>soap11env:{code}</faultcode>"
             f"<faultstring>{escape(message)}</faultstring></soap11env:Fault></soap11env:Body>"
             f"</soap11env:Envelope>").encode()
 
@@ -144,21 +167,21 @@ class SoapGuard:
                 declared = 0
             if declared > limit:
                 return self.refuse(start_response,
-                                   f"request body: {declared} bytes is over the limit of {limit}")
+                                   ("Client", f"request body: {declared} bytes is over the limit of {limit}"))
             body = environ["wsgi.input"].read(limit + 1)
             if len(body) > limit:
-                return self.refuse(start_response, f"request body: over the limit of {limit} bytes")
+                return self.refuse(start_response, ("Client", f"request body: over the limit of {limit} bytes"))
             problem, body = screen(body)
             if problem:
                 return self.refuse(start_response, problem)
             environ["wsgi.input"] = io.BytesIO(body)
             environ["CONTENT_LENGTH"] = str(len(body))
             environ["CONTENT_TYPE"] = "text/xml; charset=utf-8"
-        return self.client_faults_as_400(environ, start_response)
+        return self.faults_in_words(environ, start_response)
 
-    def client_faults_as_400(self, environ, start_response):
-        """spyne answers every fault with 500; a Client fault (the request's fault) gets 400
-        here, so that no input gives a 500. Server faults keep 500."""
+    def faults_in_words(self, environ, start_response):
+        """spyne's faults (HTTP 500) with a schema validator's Client fault in the REST API's
+        words, and with HTTP 200 where SIAT_SOAP_FAULTS_HTTP_200 says so."""
         held = {}
 
         def hold(status, headers, exc_info=None):
@@ -179,17 +202,16 @@ class SoapGuard:
             body, headers = readable_schema_fault(body, held["headers"])
         else:
             headers = held["headers"]
-        status = self.fault_status("400 Bad Request" if client else held["status"])
-        start_response(status, headers)
+        start_response(self.fault_status(), headers)
         return [body]
 
-    def fault_status(self, status: str) -> str:
-        return "200 OK" if self.settings.soap_faults_http_200 else status
+    def fault_status(self) -> str:
+        return "200 OK" if self.settings.soap_faults_http_200 else FAULT_STATUS
 
-    def refuse(self, start_response, message: str):
-        body = fault_envelope("Client", message)
-        start_response(self.fault_status("400 Bad Request"), [("Content-Type", "text/xml; charset=utf-8"),
-                                                              ("Content-Length", str(len(body)))])
+    def refuse(self, start_response, problem: tuple[str, str]):
+        body = fault_envelope(*problem)
+        start_response(self.fault_status(), [("Content-Type", "text/xml; charset=utf-8"),
+                                             ("Content-Length", str(len(body)))])
         return [body]
 
     def address(self, environ) -> str:
@@ -211,30 +233,40 @@ class SoapGuard:
             return self._wsdl[url]
 
 
-def screen(body: bytes) -> tuple[str | None, bytes]:
-    """(why the body is refused, or None; the body as UTF-8). One well-formed SOAP 1.1 envelope
-    holding one operation; no DOCTYPE in any encoding; parsed without DTDs, entities or network."""
+def screen(body: bytes) -> tuple[tuple[str, str] | None, bytes]:
+    """((faultcode, why) if the body is refused, else None; the body as UTF-8). One well-formed
+    SOAP 1.1 envelope holding one operation, no header entry it must understand; no DOCTYPE in
+    any encoding; parsed without DTDs, entities or network."""
     if not body.strip():
-        return "request body: empty; a SOAP 1.1 Envelope is expected", body
+        return ("Client", "request body: empty; a SOAP 1.1 Envelope is expected"), body
     if b"<!doctype" in body.lower():
-        return _NO_DOCTYPE, body
+        return ("Client", _NO_DOCTYPE), body
     parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False)
     try:
         root = etree.fromstring(body, parser)
     except etree.XMLSyntaxError as e:
-        return f"request body: not well-formed XML ({_short(getattr(e, 'msg', None) or str(e))})", body
+        return ("Client", f"request body: not well-formed XML ({_short(getattr(e, 'msg', None) or str(e))})"), body
     info = root.getroottree().docinfo
     if info.doctype or info.internalDTD is not None:
-        return _NO_DOCTYPE, body
+        return ("Client", _NO_DOCTYPE), body
     if root.tag != f"{{{ENV}}}Envelope":
-        return (f"request body: the root element is {_short(str(root.tag))}; "
-                f"a SOAP 1.1 Envelope ({ENV}) is expected"), body
+        qname = etree.QName(root)
+        if qname.localname == "Envelope":  # SOAP 1.1 section 4.4.1 (SOAP 1.2 Appendix A)
+            version = "SOAP 1.2" if qname.namespace == SOAP12_ENV else f"namespace {_short(str(qname.namespace))}"
+            return ("VersionMismatch", f"the Envelope is {version}; this service speaks SOAP 1.1 ({ENV})"), body
+        return ("Client", f"request body: the root element is {_short(str(root.tag))}; "
+                          f"a SOAP 1.1 Envelope ({ENV}) is expected"), body
+    for entry in root.iterfind(f"{{{ENV}}}Header/*"):
+        if (entry.get(f"{{{ENV}}}mustUnderstand", "0").strip() in ("1", "true")
+                and entry.get(f"{{{ENV}}}actor", NEXT_ACTOR) == NEXT_ACTOR):
+            return ("MustUnderstand", f"header entry {_short(str(entry.tag))} is marked mustUnderstand; "
+                                      "this service understands no header entries"), body
     soap_body = root.find(f"{{{ENV}}}Body")
     if soap_body is None:
-        return "SOAP Envelope: no Body", body
+        return ("Client", "SOAP Envelope: no Body"), body
     operations = [child for child in soap_body if isinstance(child.tag, str)]
     if len(operations) != 1:
-        return f"SOAP Body: {len(operations)} operation elements; exactly one is expected", body
+        return ("Client", f"SOAP Body: {len(operations)} operation elements; exactly one is expected"), body
     if (info.encoding or "").lower().replace("-", "") != "utf8":
         body = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
     return None, body
@@ -243,7 +275,8 @@ def screen(body: bytes) -> tuple[str | None, bytes]:
 _NO_DOCTYPE = "request body: XML with a DOCTYPE is not accepted (no DTDs, no entities)"
 
 #: libxml2's schema message, as spyne passes it on: ":1:0:ERROR:SCHEMASV:...: Element '{ns}name': rule"
-_SCHEMA_ERROR = re.compile(r"^:\d+:\d+:ERROR:SCHEMASV:\w+: Element '(?:\{[^}]*\})?([^']+)': (.*)$", re.S)
+_SCHEMA_ERROR = re.compile(r"^:\d+:\d+:ERROR:SCHEMASV:\w+: Element '(?:\{[^}]*\})?([^']+)'"
+                           r"(?:, attribute '[^']*')?: (.*)$", re.S)
 
 
 def readable_schema_fault(body: bytes, headers: list) -> tuple[bytes, list]:

@@ -53,9 +53,16 @@ class LandscapeStore:
 
     def create(self, data) -> str:
         """Validate and keep a spec; its id."""
-        spec = data if isinstance(data, LandscapeSpec) else parse_spec(data)
+        limit = f"must be <= {self.max_n} through this service"
+        try:
+            spec = data if isinstance(data, LandscapeSpec) else parse_spec(data)
+        except SpecError as e:  # an n over the spec's own bound: this service's limit is the rule to tell
+            n = data.get("n") if isinstance(data, dict) else None
+            if not (isinstance(n, int) and n > self.max_n):
+                raise
+            raise SpecError([(f, f"{limit} (got {n})" if f == "n" else r) for f, r in e.problems]) from None
         if spec.n > self.max_n:
-            raise SpecError(("n", f"must be <= {self.max_n} through this service (got {spec.n})"))
+            raise SpecError(("n", f"{limit} (got {spec.n})"))
         from .spec import Plan
         Plan(spec)  # shares and the rest must resolve, or it is refused now, not on first use
         key = spec_key(spec)

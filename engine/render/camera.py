@@ -69,9 +69,9 @@ class ViewParams(BaseModel):
     style: Literal["realistic", "schematic"] = "realistic"
     poi: POI | None = None
     yaw: float = Field(0.0, allow_inf_nan=False, description="degrees clockwise from north")
-    pitch: float = Field(20.0, ge=-90, le=90, description="degrees, positive looks down")
-    distance: float | None = Field(None, gt=0, le=MAX_DISTANCE, description="metres to the POI")
-    aov: float = Field(45.0, gt=0, lt=180, description="full vertical angle of view, degrees")
+    pitch: float = Field(20.0, ge=-90, le=90, allow_inf_nan=False, description="degrees, positive looks down")
+    distance: float | None = Field(None, gt=0, le=MAX_DISTANCE, allow_inf_nan=False, description="metres to the POI")
+    aov: float = Field(45.0, gt=0, lt=180, allow_inf_nan=False, description="full vertical angle of view, degrees")
     roll: float = Field(0.0, allow_inf_nan=False, description="degrees, clockwise")
     width: int = Field(1024, ge=MIN_SIZE, le=MAX_SIZE)
     height: int = Field(768, ge=MIN_SIZE, le=MAX_SIZE)
@@ -133,8 +133,10 @@ class ViewParams(BaseModel):
 
 
 def _input_error(e: ValidationError) -> InputError:
+    """NaN or infinity is "must be a finite number" (not a range rule that it cannot meet)."""
     return InputError([(".".join(str(p) for p in err["loc"]) or "params",
-                        err["msg"].removeprefix("Value error, ")) for err in e.errors()])
+                        "must be a finite number" if err["type"] == "finite_number"
+                        else err["msg"].removeprefix("Value error, ")) for err in e.errors()])
 
 
 def poi_values(v: str | list | tuple) -> list[float]:
