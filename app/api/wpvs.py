@@ -2,23 +2,37 @@
 
 Keys are case-insensitive. GetView takes deegree3's parameters: POI (x,y,z), YAW, PITCH,
 DISTANCE, AOV, ROLL, WIDTH, HEIGHT, OUTPUTFORMAT (image/jpeg | image/png), DATASETS
-(``<landscape>`` or ``<landscape>:<scenario>``, first one drawn), STYLES (realistic |
-schematic), QUALITY (0..1 as deegree3, or 1..100), BACKGROUNDCOLOR (0xRRGGBB or #RRGGBB),
-DATETIME (ISO 8601). CRS=EPSG:3035 gives POI in ETRS89-LAEA; without CRS (or CRS=local) POI
-is landscape-local metres, as in the REST API. Unlike deegree3, the camera keys are optional
-(they take the REST defaults). Errors are OGC ExceptionReports (HTTP 400 / 404 / 503).
+(``<landscape>`` or ``<landscape>:<scenario>``, one per view), STYLES (realistic | schematic;
+deegree3's client sends ``default``: realistic), QUALITY (0..1 as deegree3, or 1..100),
+BACKGROUNDCOLOR (0xRRGGBB or #RRGGBB), DATETIME (ISO 8601). CRS=EPSG:3035 gives POI in
+ETRS89-LAEA; without CRS (or CRS=local) POI is landscape-local metres, as in the REST API.
+deegree3's other keys are checked and then have nothing left to decide: VERSION (1.0.0),
+BOUNDINGBOX (x0,y0,x1,y1), ELEVATIONMODEL (the dataset's own landscape), FARCLIPPINGPLANE,
+EXCEPTIONFORMAT (the reports are XML whatever it says); SCALE other than 1, BACKGROUND (a sky
+image) and TRANSPARENT=true are refused, as what this service cannot draw. Unlike deegree3,
+which requires them, the camera and size keys are optional: they take the REST defaults.
+Errors are OGC ExceptionReports (HTTP 400 / 404 / 503) whose locator is the key at fault.
+
+The capabilities are those deegree3's WPVS writes and its WPVSClient reads: namespace
+``http://www.opengis.net/wpvs/1.0.0-pre`` bound to ``wpvs`` on the root (the client builds its
+XPath prefixes from the root's declarations), each landscape and scenario a
+``wpvs:Dataset[@queryable='true']`` with its ``wpvs:Name`` (``DE14:CAP209``), each landscape's
+terrain a ``wpvs:ElevationModel`` with its ``wpvs:Name`` (``DE14``); the presets and every
+landscape this process has been given.
 """
 from __future__ import annotations
 
+import logging
+import math
 import xml.etree.ElementTree as ET
 
 from fastapi import APIRouter, Request, Response
 
-from engine.errors import EngineError
+from engine.errors import EngineError, InputError
 from engine.grids import lower_left
 from engine.render.camera import parse_hex_colour
 from engine.spec import DEFAULT_LOCATION
-from engine.store import VIEW_FORMATS, regions
+from engine.store import VIEW_FORMATS
 
 from ..errors import headers_for, status_for
 from ..params import IMAGE_SUFFIXES, STYLES, poi_values, view_params
@@ -27,7 +41,7 @@ from .common import cached, not_modified, public_base, store_of
 router = APIRouter(tags=["wpvs"])
 
 OWS = "http://www.opengis.net/ows/1.1"
-WPVS = "http://www.opengis.net/wpvs/1.0.0"
+WPVS = "http://www.opengis.net/wpvs/1.0.0-pre"  # as deegree3 writes it
 XLINK = "http://www.w3.org/1999/xlink"
 #: GetView's KVP keys and the ViewParams field (app.params) each one sets.
 VIEW_KVP = {"POI": "poi", "YAW": "yaw", "PITCH": "pitch", "DISTANCE": "distance", "AOV": "aov",
@@ -37,6 +51,9 @@ VIEW_KVP = {"POI": "poi", "YAW": "yaw", "PITCH": "pitch", "DISTANCE": "distance"
 ET.register_namespace("ows", OWS)
 ET.register_namespace("wpvs", WPVS)
 ET.register_namespace("xlink", XLINK)
+
+
+log = logging.getLogger("siat")
 
 
 class OWSException(Exception):
@@ -80,12 +97,22 @@ def wpvs(request: Request) -> Response:
     except OWSException as e:
         return exception_report(e)
     except EngineError as e:
-        status = status_for(e)
-        status = 400 if status == 422 else status  # OGC clients expect 400 for a bad parameter
-        field = getattr(e, "field", "") or ""
-        code = ("InvalidParameterValue" if status < 500 else "NoApplicableCode")
-        return exception_report(OWSException(code, _LOCATOR.get(field.split(".")[0], field.upper()), str(e),
-                                             status, headers_for(e)))
+        return exception_report(ows_exception(e))
+    except Exception as e:  # a bug: still an ExceptionReport, as the client expects one
+        log.error("unexpected error", exc_info=e)
+        return exception_report(OWSException("NoApplicableCode", "", "internal error", 500))
+
+
+def ows_exception(e: EngineError) -> OWSException:
+    """An engine error as an OWS exception: its field's key as the locator."""
+    status = status_for(e)
+    status = 400 if status == 422 else status  # OGC clients expect 400 for a bad parameter
+    field = getattr(e, "field", "") or ""
+    code = "InvalidParameterValue" if status < 500 else "NoApplicableCode"
+    key = lambda f: _LOCATOR.get(f.split(".")[0], f.upper())  # noqa: E731
+    problems = getattr(e, "problems", [])  # each in the KVP's words: "STYLE: ..." not "style: ..."
+    text = "; ".join(f"{key(f)}: {r}" for f, r in problems) if isinstance(e, InputError) and problems else str(e)
+    return OWSException(code, key(field), text, status, headers_for(e))
 
 
 #: The key an engine error's field is reported under (its locator).
@@ -96,10 +123,13 @@ def _float(kvp: dict, key: str) -> float | None:
     if key not in kvp or kvp[key] == "":
         return None
     try:
-        return float(kvp[key])
+        value = float(kvp[key])
     except ValueError:
         raise OWSException("InvalidParameterValue", key,
                            f"{key} must be a number, not {kvp[key]!r}") from None
+    if not math.isfinite(value):
+        raise OWSException("InvalidParameterValue", key, f"{key} must be a finite number, not {kvp[key]!r}")
+    return value
 
 
 def _int(kvp: dict, key: str) -> int | None:
@@ -127,7 +157,8 @@ def get_view(request: Request, kvp: dict) -> Response:
         raise OWSException("InvalidParameterValue", "OUTPUTFORMAT",
                            f"OUTPUTFORMAT {fmt!r}: use image/jpeg or image/png")
     style = (kvp.get("STYLES") or "realistic").split(",")[0].strip().lower() or "realistic"
-    given = {"style": style, "format": IMAGE_SUFFIXES[fmt.removeprefix("image/")]}
+    given = {"style": _STYLE_ALIASES.get(style, style), "format": IMAGE_SUFFIXES[fmt.removeprefix("image/")]}
+    _deegree_keys(kvp, ident, fmt)
     for key in ("YAW", "PITCH", "DISTANCE", "AOV", "ROLL"):
         given[VIEW_KVP[key]] = _float(kvp, key)
     for key in ("WIDTH", "HEIGHT"):
@@ -150,6 +181,50 @@ def get_view(request: Request, kvp: dict) -> Response:
         return early
     data, key, hit = store_of(request).view(ident, scenario, params)
     return cached(data, key, hit, VIEW_FORMATS[params.format])
+
+
+#: STYLES values other than a style's id: deegree3's client always sends "default".
+_STYLE_ALIASES = {"default": "realistic"}
+
+
+def _deegree_keys(kvp: dict, ident: str, fmt: str) -> None:
+    """deegree3's GetView keys that decide nothing here once checked; a value this service
+    cannot honour is refused, naming the key."""
+    def bad(key: str, rule: str):
+        raise OWSException("InvalidParameterValue", key, f"{key} {kvp[key]!r}: {rule}")
+
+    if kvp.get("VERSION") and kvp["VERSION"].strip() not in ("1.0.0", "0.4.0"):
+        bad("VERSION", "this service speaks WPVS 1.0.0")
+    if kvp.get("BOUNDINGBOX"):
+        try:
+            box = [float(v) for v in kvp["BOUNDINGBOX"].split(",")]
+        except ValueError:
+            box = []
+        if len(box) != 4 or not all(math.isfinite(v) for v in box):
+            bad("BOUNDINGBOX", "must be xmin,ymin,xmax,ymax: four finite numbers")
+        if not (box[0] < box[2] and box[1] < box[3]):
+            bad("BOUNDINGBOX", "must have xmin < xmax and ymin < ymax")
+    if kvp.get("ELEVATIONMODEL") and kvp["ELEVATIONMODEL"].strip() != ident:
+        bad("ELEVATIONMODEL", f"a dataset of {ident} is drawn on {ident}'s own terrain; leave it out or "
+                              f"use ELEVATIONMODEL={ident}")
+    for key in ("FARCLIPPINGPLANE", "SCALE"):
+        value = _float(kvp, key)
+        if value is not None and value <= 0:
+            bad(key, "must be > 0")
+    if _float(kvp, "SCALE") not in (None, 1.0):
+        bad("SCALE", "this service draws heights at scale 1 only")
+    if kvp.get("BACKGROUND"):
+        bad("BACKGROUND", "this service has no sky images; BACKGROUNDCOLOR sets the sky's colour")
+    transparent = kvp.get("TRANSPARENT", "false").strip().lower()
+    if transparent not in ("true", "false", ""):
+        bad("TRANSPARENT", "must be true or false")
+    if transparent == "true":
+        bad("TRANSPARENT", f"views have a sky; {fmt} has no transparency here")
+    if kvp.get("EXCEPTIONFORMAT") and kvp["EXCEPTIONFORMAT"].strip().upper() not in _EXCEPTION_FORMATS:
+        bad("EXCEPTIONFORMAT", f"use one of {', '.join(sorted(_EXCEPTION_FORMATS))} (reports are XML)")
+
+
+_EXCEPTION_FORMATS = {"XML", "INIMAGE", "BLANK", "APPLICATION/VND.OGC.SE_XML"}
 
 
 def _colour(text: str) -> str:
@@ -189,7 +264,7 @@ def _origin(request: Request, ident: str) -> tuple[float, float]:
 def capabilities(request: Request) -> Response:
     base = public_base(request.app.state.settings.public_url, request.headers.get, request.url.scheme,
                        request.headers.get("host"))
-    root = ET.Element(f"{{{WPVS}}}Capabilities", {"version": "1.0.0"})
+    root = ET.Element(f"{{{WPVS}}}Capabilities", {"service": "WPVS", "version": "1.0.0"})
     ident = ET.SubElement(root, f"{{{OWS}}}ServiceIdentification")
     ET.SubElement(ident, f"{{{OWS}}}Title").text = "SIAT landscape views"
     ET.SubElement(ident, f"{{{OWS}}}Abstract").text = (
@@ -202,25 +277,32 @@ def capabilities(request: Request) -> Response:
         o = ET.SubElement(ops, f"{{{OWS}}}Operation", {"name": op})
         http = ET.SubElement(ET.SubElement(o, f"{{{OWS}}}DCP"), f"{{{OWS}}}HTTP")
         ET.SubElement(http, f"{{{OWS}}}Get", {f"{{{XLINK}}}href": f"{base}/wpvs?"})
-    contents = ET.SubElement(root, f"{{{WPVS}}}Dataset")
-    ET.SubElement(contents, f"{{{OWS}}}Title").text = "Landscapes"
+    contents = ET.SubElement(root, f"{{{WPVS}}}Dataset", {"queryable": "false"})
+    ET.SubElement(contents, f"{{{WPVS}}}Title").text = "Landscapes"
     for fmt in ("image/jpeg", "image/png"):
         ET.SubElement(contents, f"{{{WPVS}}}OutputFormat").text = fmt
-    for region in regions():
-        spec = store_of(request).spec(region["id"])
-        xll, yll = _origin(request, region["id"])
+    for landscape, spec in store_of(request).known():
+        xll, yll = _origin(request, landscape)
         side = (2 ** spec.n + 1) * 20.0
-        for scenario in region["scenarios"]:
-            ds = ET.SubElement(contents, f"{{{WPVS}}}Dataset", {"queryable": "0"})
-            ET.SubElement(ds, f"{{{OWS}}}Identifier").text = f"{region['id']}:{scenario}"
-            ET.SubElement(ds, f"{{{OWS}}}Title").text = f"{region['region']} {region['name']}, {scenario}"
-            bbox = ET.SubElement(ds, f"{{{OWS}}}BoundingBox", {"crs": "EPSG:3035"})
-            ET.SubElement(bbox, f"{{{OWS}}}LowerCorner").text = f"{xll:.0f} {yll:.0f}"
-            ET.SubElement(bbox, f"{{{OWS}}}UpperCorner").text = f"{xll + side:.0f} {yll + side:.0f}"
+        title = f"{spec.region} {spec.name}".strip()
+        for scenario in spec.scenarios:
+            ds = ET.SubElement(contents, f"{{{WPVS}}}Dataset", {"queryable": "true"})
+            ET.SubElement(ds, f"{{{WPVS}}}Name").text = f"{landscape}:{scenario}"
+            ET.SubElement(ds, f"{{{WPVS}}}Title").text = f"{title}, {scenario}"
+            ET.SubElement(ds, f"{{{OWS}}}Identifier").text = f"{landscape}:{scenario}"
+            _bbox(ds, xll, yll, side)
             for style in STYLES:
                 st = ET.SubElement(ds, f"{{{WPVS}}}Style")
                 ET.SubElement(st, f"{{{OWS}}}Identifier").text = style["id"]
                 ET.SubElement(st, f"{{{OWS}}}Title").text = style["title"]
+        dem = ET.SubElement(contents, f"{{{WPVS}}}ElevationModel", {"queryable": "true"})
+        ET.SubElement(dem, f"{{{WPVS}}}Name").text = landscape
+        ET.SubElement(dem, f"{{{WPVS}}}Title").text = f"{title}, terrain"
+        _bbox(dem, xll, yll, side)
     return Response(ET.tostring(root, xml_declaration=True, encoding="utf-8"), media_type="application/xml")
 
 
+def _bbox(parent, xll: float, yll: float, side: float) -> None:
+    bbox = ET.SubElement(parent, f"{{{OWS}}}BoundingBox", {"crs": "EPSG:3035"})
+    ET.SubElement(bbox, f"{{{OWS}}}LowerCorner").text = f"{xll:.0f} {yll:.0f}"
+    ET.SubElement(bbox, f"{{{OWS}}}UpperCorner").text = f"{xll + side:.0f} {yll + side:.0f}"
