@@ -2,7 +2,8 @@
 
 Header ``ncols, nrows, xllcorner, yllcorner, cellsize, NODATA_value``, then rows from north to
 south. Land-use grids hold the integer codes of engine.landuse; the DEM holds metres with two
-decimals. Each grid gets a ``.prj`` sidecar in ETRS89-LAEA (EPSG:3035).
+decimals, in the GeoTIFF too (:func:`stored_values`), so both formats give GDAL the same values
+and the same nodata (-9999). Each grid gets a ``.prj`` sidecar in ETRS89-LAEA (EPSG:3035).
 
 Where a landscape lies: a spec's ``location`` (WGS84 lat/lon) is the centre of the grid; it is
 projected to EPSG:3035 (ellipsoidal Lambert azimuthal equal-area, Snyder 1987, eq. 24-3 ff.)
@@ -20,6 +21,9 @@ import numpy as np
 
 from .errors import GridError
 from .landuse import NODATA
+
+#: Part of every grid's cache key: bump when the same layer would be written as other bytes.
+GRIDS_VERSION = "2"  # 2: the GeoTIFF holds the .asc's values (DEM rounded to 0.01 m), int32, nodata -9999
 
 #: OGC WKT 1 of EPSG:3035 with its authority codes, so that GDAL recognises the CRS.
 PRJ_WKT = (
@@ -79,7 +83,8 @@ class Header:
 
 
 def to_ascii(values: np.ndarray, header: Header, decimals: int | None = None) -> str:
-    """The grid as AAIGrid text. Integers as they are; floats with ``decimals`` digits."""
+    """The grid as AAIGrid text. Integers as they are; floats with ``decimals`` digits. NaN
+    cells are written as the header's NODATA_value."""
     out = io.StringIO()
     out.write(f"ncols {header.ncols}\nnrows {header.nrows}\n"
               f"xllcorner {header.xllcorner:.3f}\nyllcorner {header.yllcorner:.3f}\n"
@@ -90,10 +95,20 @@ def to_ascii(values: np.ndarray, header: Header, decimals: int | None = None) ->
             out.write("\n")
     else:
         fmt = f"{{:.{decimals}f}}".format
-        for row in np.round(values.astype(np.float64), decimals).tolist():
+        for row in stored_values(values, header, decimals).astype(np.float64).tolist():
             out.write(" ".join(map(fmt, row)))
             out.write("\n")
     return out.getvalue()
+
+
+def stored_values(values: np.ndarray, header: Header, decimals: int | None) -> np.ndarray:
+    """What every format of a grid holds: floats rounded to ``decimals`` (the DEM: 0.01 m),
+    NaN as the header's nodata; integers as they are. The .asc text and the GeoTIFF are made
+    from this, so GDAL reads the same values from both."""
+    if decimals is None:
+        return values
+    rounded = np.round(values.astype(np.float64), decimals)
+    return np.where(np.isnan(rounded), header.nodata, rounded)
 
 
 def write_grid(path: str | os.PathLike, values: np.ndarray, header: Header, decimals: int | None = None) -> Path:
@@ -201,18 +216,20 @@ def _check_prj(prj: Path) -> None:
 
 
 def to_geotiff(values: np.ndarray, header: Header, decimals: int | None = None) -> bytes:
-    """The grid as a GeoTIFF (EPSG:3035, deflate): for GIS tools that prefer it to text."""
+    """The grid as a GeoTIFF (EPSG:3035, deflate): for GIS tools that prefer it to text. The
+    same values, data type and nodata as GDAL reads from the .asc: float32 rounded to
+    ``decimals`` (the DEM), else int32; nodata the header's (-9999)."""
     import rasterio
     from rasterio.io import MemoryFile
     from rasterio.transform import from_origin
 
     rows, cols = values.shape
-    dtype = "float32" if decimals is not None else ("uint8" if values.max(initial=0) < 256 else "int32")
+    dtype = "float32" if decimals is not None else "int32"
     transform = from_origin(header.xllcorner, header.yllcorner + rows * header.cellsize,
                             header.cellsize, header.cellsize)
     with MemoryFile() as mem:
         with mem.open(driver="GTiff", height=rows, width=cols, count=1, dtype=dtype,
                       crs=rasterio.crs.CRS.from_wkt(PRJ_WKT), transform=transform,
-                      nodata=None if dtype == "uint8" else header.nodata, compress="deflate") as ds:
-            ds.write(values.astype(dtype), 1)
+                      nodata=header.nodata, compress="deflate") as ds:
+            ds.write(stored_values(values, header, decimals).astype(dtype), 1)
         return mem.read()

@@ -19,7 +19,7 @@ from .cache import LayeredCache, cache_key
 from .errors import Busy, NotFoundError, SpecError
 from .export import header, layer, layer_names, report_json
 from .flight import SingleFlight
-from .grids import PRJ_WKT, to_ascii
+from .grids import GRIDS_VERSION, PRJ_WKT, to_ascii
 from .landscape import Landscape, generate
 from .spec import LandscapeSpec, parse_spec, preset_spec, presets, spec_key
 
@@ -134,7 +134,7 @@ class LandscapeStore:
     def grid_key(self, ident: str, name: str, fmt: str) -> str:
         if fmt not in GRID_FORMATS:
             raise NotFoundError(f"grid format {fmt!r}: formats are {', '.join(GRID_FORMATS)}", "format")
-        return cache_key("grid", self._known(ident)[1], name, fmt, __version__)
+        return cache_key("grid", self._known(ident)[1], name, fmt, __version__, GRIDS_VERSION)
 
     def grid(self, ident: str, name: str, fmt: str) -> tuple[bytes, str, bool]:
         """(bytes, key, hit) of a grid layer as ESRI ASCII, its .prj, or GeoTIFF."""

@@ -95,3 +95,38 @@ def test_bad_grids_name_field_and_rule(text, field, words):
 def test_integer_grid_text_is_plain():
     text = to_ascii(np.array([[1, 2], [3, 4], [5, 6]], np.uint8), Header(2, 3, 0, 0, 20))
     assert text.splitlines()[6:] == ["1 2", "3 4", "5 6"]
+
+
+def test_every_layer_reads_the_same_from_asc_and_tif(preset):
+    """GDAL reads the same values, data type, nodata and georeferencing from both formats: the
+    DEM rounded to 0.01 m in both (the GeoTIFF is float32 of the .asc's decimals), the codes
+    int32, nodata -9999."""
+    import rasterio
+    from rasterio.io import MemoryFile
+
+    from engine.export import header, layer, layer_names
+    from engine.grids import to_geotiff
+
+    for name in layer_names(preset):
+        values, decimals = layer(preset, name)
+        with MemoryFile(to_ascii(values, header(preset), decimals).encode()) as a_mem, a_mem.open() as asc, \
+                MemoryFile(to_geotiff(values, header(preset), decimals)) as t_mem, t_mem.open() as tif:
+            a, t = asc.read(1), tif.read(1)
+            assert asc.dtypes == tif.dtypes and asc.nodata == tif.nodata == -9999, name
+            assert asc.transform == tif.transform and tif.crs == rasterio.crs.CRS.from_epsg(3035), name
+            assert np.array_equal(a, t), f"{name}: {np.count_nonzero(a != t)} cells differ"
+        if decimals is not None:  # the documented rounding, against the generator's own values
+            assert np.abs(t.astype(np.float64) - values).max() <= 0.5 * 10 ** -decimals + 1e-4
+
+
+def test_nan_cells_are_nodata_in_both_formats():
+    import rasterio  # noqa: F401
+    from rasterio.io import MemoryFile
+
+    from engine.grids import to_geotiff
+    values = np.array([[1.234, np.nan, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0]])
+    head = Header(3, 3, 0, 0, 20)
+    assert "-9999.00" in to_ascii(values, head, 2).splitlines()[6]
+    with MemoryFile(to_geotiff(values, head, 2)) as mem, mem.open() as ds:
+        masked = ds.read(1, masked=True)
+        assert masked.mask[0, 1] and not masked.mask[0, 0] and masked[0, 0] == np.float32(1.23)
