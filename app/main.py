@@ -16,7 +16,7 @@ from fastapi import FastAPI
 from starlette.middleware.cors import CORSMiddleware
 
 from . import errors
-from .api import crossdomain, docs, landscapes, ops, viewer, wpvs
+from .api import crossdomain, docs, landscapes, ops, viewer, wcs, wms, wpvs
 from .api.front import CacheFront
 from .logs import configure
 from .metrics import Metrics
@@ -63,6 +63,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.soap = Later()
     app.include_router(landscapes.router)
     app.include_router(wpvs.router)
+    app.include_router(wms.router)
+    app.include_router(wcs.router)
     app.include_router(ops.router)
     app.include_router(docs.router)
     app.include_router(crossdomain.router)

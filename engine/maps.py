@@ -182,7 +182,13 @@ def landscape_map(ls, name: str, win: Window, land_use: str | None = None, block
                 ]
             )
         return _png(_sample(ls, win, scenario_map(ls, scenario, highlight=False)))
-    _, net, result, values = change_grid(ls, scenario, land_use, block)
+    return _png(_sample(ls, win, change_rgb(ls, scenario, land_use, block)))
+
+
+def change_rgb(ls, policy: str, land_use: str | None = None, block: int = 1) -> np.ndarray:
+    """(rows, cols, 3) uint8 of a change map: a land use's net change per block in BrBG, the
+    relief shaded where nothing changed (for this module's maps and the WMS)."""
+    _, net, result, values = change_grid(ls, policy, land_use, block)
     lut = {float(v): SCHEMES[CHANGE_SCHEME].rgb(c) for v, c in zip(values, result.class_of)}
     rgb = np.zeros((*net.shape, 3), np.float64)
     for v, colour in lut.items():
@@ -190,7 +196,7 @@ def landscape_map(ls, name: str, win: Window, land_use: str | None = None, block
     shade = _hillshade(ls.dem, ls.cellsize)[..., None]
     unchanged = net == 0
     rgb[unchanged] = rgb[unchanged] * (0.72 + 0.28 * shade[unchanged])  # relief where nothing changed
-    return _png(_sample(ls, win, np.clip(rgb, 0, 255).astype(np.uint8)))
+    return np.clip(rgb, 0, 255).astype(np.uint8)
 
 
 # --- an indicator over Europe ---------------------------------------------------------------
