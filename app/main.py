@@ -77,7 +77,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(HeadAsGet)
     app.add_middleware(Gzip, enabled=settings.gzip)
     app.add_middleware(Ranges)
-    app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=settings.cors_methods,
-                       allow_headers=CORS_REQUEST_HEADERS, expose_headers=CORS_EXPOSED_HEADERS, max_age=86400)
+    app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins,
+                       allow_methods=settings.cors_methods, allow_headers=CORS_REQUEST_HEADERS,
+                       expose_headers=CORS_EXPOSED_HEADERS, max_age=86400)
     app.add_middleware(RequestContext, state=app.state)
     return app

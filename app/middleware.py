@@ -154,7 +154,8 @@ class Ranges:
         size = len(body)
         if not spans:
             drop = {b"content-type", b"etag", b"cache-control", b"content-disposition"}
-            return await self._send(send, start, 416, drop, [(b"content-range", f"bytes */{size}".encode())], b"")
+            unsatisfied = [(b"content-range", f"bytes */{size}".encode())]
+            return await self._send(send, start, 416, drop, unsatisfied, b"")
         if len(spans) == 1:
             (a, b), = spans
             add = [(b"content-range", f"bytes {a}-{b}/{size}".encode())]
@@ -182,8 +183,8 @@ class Ranges:
 
     @staticmethod
     async def _send(send, start, status: int, drop: set, add: list, body: bytes):
-        headers = _replace_headers(start["headers"], drop | {b"content-length", b"accept-ranges"},
-                                   [*add, (b"accept-ranges", b"bytes"), (b"content-length", str(len(body)).encode())])
+        add = [*add, (b"accept-ranges", b"bytes"), (b"content-length", str(len(body)).encode())]
+        headers = _replace_headers(start["headers"], drop | {b"content-length", b"accept-ranges"}, add)
         await send({"type": "http.response.start", "status": status, "headers": headers})
         await send({"type": "http.response.body", "body": body})
 

@@ -36,10 +36,10 @@ class Settings(BaseSettings):
                                                   "(CORS); '*' any, 'none' none")
     cors_methods: Names = Field(["GET", "HEAD"], description="methods a page on another origin may use; add "
                                                              "POST (with listed origins) for SOAP or specs")
-    crossdomain_domains: Names = Field(["*"], description="Flash Player's /crossdomain.xml: SWF domains that "
-                                                          "may call the service (SOAP included); 'none': no file")
-    gzip: bool = Field(True, description="gzip text answers (grids, XML, JSON) for clients that accept it; "
-                                         "off when a proxy in front compresses")
+    crossdomain_domains: Names = Field(["*"], description="Flash Player's /crossdomain.xml: SWF "
+                                       "domains that may call the service (SOAP included); 'none': no file")
+    gzip: bool = Field(True, description="gzip text answers (grids, XML, JSON) for clients that accept "
+                                         "it; off when a proxy in front compresses")
     log_json: bool = Field(True, description="JSON log lines (one per request)")
     log_level: Literal["debug", "info", "warning", "error", "critical"] = Field("info")
 

@@ -71,7 +71,8 @@ def make_service(store, settings):
         # the options added later (poi, background, format) come last: document/literal elements go
         # in the WSDL's order, so the clients written for the first ones keep working
         @rpc(Unicode(min_occurs=1, nillable=False), Unicode, Unicode, Double, Double, Double, Double, Double,
-             Integer, Integer, Integer, Boolean, Boolean, Unicode, Unicode, Unicode, Unicode, _returns=ByteArray)
+             Integer, Integer, Integer, Boolean, Boolean, Unicode, Unicode, Unicode, Unicode,
+             _returns=ByteArray)
         def GetView(ctx, landscape, scenario, style, yaw, pitch, distance, aov, roll, width, height, quality,
                     highlight, legend, datetime, poi, background, format):
             """A perspective view as JPEG or PNG (base64Binary). Camera and options as REST /views
@@ -170,7 +171,8 @@ class SoapGuard:
                                    ("Client", f"request body: {declared} bytes is over the limit of {limit}"))
             body = environ["wsgi.input"].read(limit + 1)
             if len(body) > limit:
-                return self.refuse(start_response, ("Client", f"request body: over the limit of {limit} bytes"))
+                return self.refuse(start_response,
+                                   ("Client", f"request body: over the limit of {limit} bytes"))
             problem, body = screen(body)
             if problem:
                 return self.refuse(start_response, problem)
@@ -245,15 +247,18 @@ def screen(body: bytes) -> tuple[tuple[str, str] | None, bytes]:
     try:
         root = etree.fromstring(body, parser)
     except etree.XMLSyntaxError as e:
-        return ("Client", f"request body: not well-formed XML ({_short(getattr(e, 'msg', None) or str(e))})"), body
+        why = _short(getattr(e, "msg", None) or str(e))
+        return ("Client", f"request body: not well-formed XML ({why})"), body
     info = root.getroottree().docinfo
     if info.doctype or info.internalDTD is not None:
         return ("Client", _NO_DOCTYPE), body
     if root.tag != f"{{{ENV}}}Envelope":
         qname = etree.QName(root)
         if qname.localname == "Envelope":  # SOAP 1.1 section 4.4.1 (SOAP 1.2 Appendix A)
-            version = "SOAP 1.2" if qname.namespace == SOAP12_ENV else f"namespace {_short(str(qname.namespace))}"
-            return ("VersionMismatch", f"the Envelope is {version}; this service speaks SOAP 1.1 ({ENV})"), body
+            version = ("SOAP 1.2" if qname.namespace == SOAP12_ENV
+                       else f"namespace {_short(str(qname.namespace))}")
+            why = f"the Envelope is {version}; this service speaks SOAP 1.1 ({ENV})"
+            return ("VersionMismatch", why), body
         return ("Client", f"request body: the root element is {_short(str(root.tag))}; "
                           f"a SOAP 1.1 Envelope ({ENV}) is expected"), body
     for entry in root.iterfind(f"{{{ENV}}}Header/*"):

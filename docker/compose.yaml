@@ -22,6 +22,7 @@ x-siat-env: &siat-env
   SIAT_SOAP_MAX_BODY_BYTES: ${SIAT_SOAP_MAX_BODY_BYTES:-2097152}
   # true for the SIAT Flex client in a browser: Flash Player hands Flex no body of a 4xx/5xx
   SIAT_SOAP_FAULTS_HTTP_200: ${SIAT_SOAP_FAULTS_HTTP_200:-false}
+  SIAT_GZIP: "false"  # nginx compresses (docker/nginx.conf)
 
 services:
   api:

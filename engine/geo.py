@@ -7,6 +7,7 @@ picture, metres as a coverage), ``<scenario>`` (land use, the report's colours, 
 ``<policy>-changes`` (a picture: BrBG net change of the most changed land use, engine.maps; a
 coverage: the from * 10 + to codes), ``<scenario>-sub`` (coverage only).
 """
+
 from __future__ import annotations
 
 import io
@@ -30,8 +31,12 @@ MAX_PX = 4096
 #: CRS codes the faces offer (any GDAL knows would do; these are the ones clients ask for).
 CRS_CODES = ("EPSG:3035", "EPSG:4326", "EPSG:4258", "EPSG:3857", "CRS:84")
 #: Hypsometric tint of the DEM picture, lowest first (green lowland to pale summits).
-ELEVATION = Scheme("elevation", "Elevation", "the DEM's picture",
-                   ("#4f8a46", "#9cbf6a", "#e3d99a", "#c9a46e", "#9a7653", "#efeae4"))
+ELEVATION = Scheme(
+    "elevation",
+    "Elevation",
+    "the DEM's picture",
+    ("#4f8a46", "#9cbf6a", "#e3d99a", "#c9a46e", "#9a7653", "#efeae4"),
+)
 
 
 @dataclass(frozen=True)
@@ -52,8 +57,9 @@ def crs_name(code: str) -> str:
     """The short name of a CRS code: ``EPSG:4326`` for EPSG:4326, its OGC URN and URI;
     ``CRS:84`` for CRS:84, OGC:CRS84 and its URI; anything else as given."""
     text = code.strip()
-    uri = re.fullmatch(r"(?:https?://www\.opengis\.net/def/crs/|urn:ogc:def:crs:)(\w+)[/:][^/:]*[/:]+(\w+)",
-                       text, re.I)
+    uri = re.fullmatch(
+        r"(?:https?://www\.opengis\.net/def/crs/|urn:ogc:def:crs:)(\w+)[/:][^/:]*[/:]+(\w+)", text, re.I
+    )
     if uri:
         text = f"{uri.group(1)}:{uri.group(2)}"
     if text.upper() in ("CRS:84", "OGC:CRS84"):
@@ -83,11 +89,13 @@ def northing_first(code: str) -> bool:
 
 def native_crs():
     from rasterio.crs import CRS
+
     return CRS.from_wkt(PRJ_WKT)
 
 
 def transform_of(ls):
     from rasterio.transform import from_origin
+
     rows, _ = ls.shape
     return from_origin(ls.xll, ls.yll + rows * ls.cellsize, ls.cellsize, ls.cellsize)
 
@@ -106,6 +114,7 @@ def bounds_in(ls, code: str) -> tuple[float, float, float, float]:
 def bounds_in_crs(bounds: tuple[float, float, float, float], code: str) -> tuple[float, float, float, float]:
     """EPSG:3035 bounds in another CRS (x, then y; densified edges, as GDAL does)."""
     from rasterio.warp import transform_bounds
+
     return tuple(transform_bounds(native_crs(), crs_of(code), *bounds, densify_pts=21))
 
 
@@ -134,17 +143,30 @@ def _warp(bands: np.ndarray, ls, target: Box, resampling: str, nodata: float) ->
 
     out = np.full((bands.shape[0], target.height, target.width), nodata, dtype=bands.dtype)
     dst = from_bounds(target.x0, target.y0, target.x1, target.y1, target.width, target.height)
-    reproject(bands, out, src_transform=transform_of(ls), src_crs=native_crs(), src_nodata=nodata,
-              dst_transform=dst, dst_crs=crs_of(target.crs), dst_nodata=nodata,
-              resampling=getattr(Resampling, resampling))
+    reproject(
+        bands,
+        out,
+        src_transform=transform_of(ls),
+        src_crs=native_crs(),
+        src_nodata=nodata,
+        dst_transform=dst,
+        dst_crs=crs_of(target.crs),
+        dst_nodata=nodata,
+        resampling=getattr(Resampling, resampling),
+    )
     return out
 
 
 # --- pictures (WMS) -------------------------------------------------------------------------
 
+
 def picture_layers(ls) -> list[str]:
     """The layers a map shows: dem, each scenario, each policy's changes."""
-    return ["dem", *ls.scenarios, *[f"{p}-changes" for p, sc in ls.scenarios.items() if sc.changes is not None]]
+    return [
+        "dem",
+        *ls.scenarios,
+        *[f"{p}-changes" for p, sc in ls.scenarios.items() if sc.changes is not None],
+    ]
 
 
 def picture(ls, name: str) -> np.ndarray:
@@ -172,8 +194,13 @@ def dem_rgb(ls) -> np.ndarray:
     return np.clip(rgb, 0, 255).astype(np.uint8)
 
 
-def map_image(layers: list[tuple[object, str]], target: Box, fmt: str = "png", transparent: bool = False,
-              background: tuple[int, int, int] = (255, 255, 255)) -> bytes:
+def map_image(
+    layers: list[tuple[object, str]],
+    target: Box,
+    fmt: str = "png",
+    transparent: bool = False,
+    background: tuple[int, int, int] = (255, 255, 255),
+) -> bytes:
     """(landscape, layer) pairs, first at the bottom, drawn onto ``target`` (nearest cell: codes
     stay crisp) and encoded as PNG (transparent off the landscapes when asked) or JPEG."""
     canvas = np.zeros((target.height, target.width, 4), np.uint8)
@@ -201,16 +228,32 @@ def legend_of(ls, name: str):
     if name == "dem":
         lo, hi = float(np.nanmin(ls.dem)), float(np.nanmax(ls.dem))
         step = (hi - lo) / ELEVATION.k
-        return ELEVATION, [Row(c, f"{lo + i * step:.0f} - {lo + (i + 1) * step:.0f}")
-                           for i, c in enumerate(ELEVATION.colours)], "Elevation", "m"
+        return (
+            ELEVATION,
+            [
+                Row(c, f"{lo + i * step:.0f} - {lo + (i + 1) * step:.0f}")
+                for i, c in enumerate(ELEVATION.colours)
+            ],
+            "Elevation",
+            "m",
+        )
     picture(ls, name)  # NotFoundError naming the layers
     if name.endswith("-changes"):
         land_use, _, result, _ = change_grid(ls, name.removesuffix("-changes"), None, 1)
         edges = [result.classes[0].lower, *[c.upper for c in result.classes]]
-        return (SCHEMES[CHANGE_SCHEME], rows(SCHEMES[CHANGE_SCHEME], edges, [c.index for c in result.classes]),
-                f"{BY_CODE_KEY[land_use]}: net change", "% of cell")
-    scheme = Scheme("land-use", "Land use", "the report's land-use colours",
-                    tuple("#%02x%02x%02x" % lu.rgb for lu in LAND_USES), tuple(lu.label for lu in LAND_USES))
+        return (
+            SCHEMES[CHANGE_SCHEME],
+            rows(SCHEMES[CHANGE_SCHEME], edges, [c.index for c in result.classes]),
+            f"{BY_CODE_KEY[land_use]}: net change",
+            "% of cell",
+        )
+    scheme = Scheme(
+        "land-use",
+        "Land use",
+        "the report's land-use colours",
+        tuple("#%02x%02x%02x" % lu.rgb for lu in LAND_USES),
+        tuple(lu.label for lu in LAND_USES),
+    )
     return scheme, [Row(c, t) for c, t in zip(scheme.colours, scheme.labels)], f"Land use, {name}", None
 
 
@@ -221,6 +264,7 @@ def feature_info(ls, code: str, x: float, y: float) -> dict | None:
     """What lies at (x, y) of ``code`` (x then y): the cell, its elevation, land use in each
     scenario and each policy's change; None off the landscape."""
     from rasterio.warp import transform
+
     xs, ys = transform(crs_of(code), native_crs(), [x], [y])
     ex, ny = xs[0], ys[0]
     rows, cols = ls.shape
@@ -228,20 +272,30 @@ def feature_info(ls, code: str, x: float, y: float) -> dict | None:
     row = rows - 1 - math.floor((ny - ls.yll) / ls.cellsize)
     if not (0 <= row < rows and 0 <= col < cols):
         return None
-    out = {"row": row, "col": col, "x_3035": round(ex, 2), "y_3035": round(ny, 2),
-           "elevation_m": round(float(ls.dem[row, col]), 2), "land_use": {}, "changes": {}}
+    out = {
+        "row": row,
+        "col": col,
+        "x_3035": round(ex, 2),
+        "y_3035": round(ny, 2),
+        "elevation_m": round(float(ls.dem[row, col]), 2),
+        "land_use": {},
+        "changes": {},
+    }
     for name, sc in ls.scenarios.items():
         lu = BY_CODE[int(sc.landuse[row, col])]
         out["land_use"][name] = {"code": lu.code, "key": lu.key, "label": lu.label}
         if sc.changes is not None:
             c = int(sc.changes[row, col])
-            out["changes"][name] = ({"code": 0, "changed": False} if c == 0 else
-                                    {"code": c, "changed": True, "from": BY_CODE[c // 10].key,
-                                     "to": BY_CODE[c % 10].key})
+            out["changes"][name] = (
+                {"code": 0, "changed": False}
+                if c == 0
+                else {"code": c, "changed": True, "from": BY_CODE[c // 10].key, "to": BY_CODE[c % 10].key}
+            )
     return out
 
 
 # --- coverages (WCS) ------------------------------------------------------------------------
+
 
 def coverage_layers(ls) -> list[str]:
     return layer_names(ls)
@@ -265,12 +319,22 @@ def coverage(ls, name: str, target: Box | None, fmt: str) -> bytes:
         crs = crs_of(target.crs)
         transform = from_bounds(target.x0, target.y0, target.x1, target.y1, target.width, target.height)
     with MemoryFile() as mem:
-        with mem.open(driver="GTiff", height=data.shape[1], width=data.shape[2], count=1, dtype=dtype,
-                      crs=crs, transform=transform, nodata=head.nodata, compress="deflate") as ds:
+        with mem.open(
+            driver="GTiff",
+            height=data.shape[1],
+            width=data.shape[2],
+            count=1,
+            dtype=dtype,
+            crs=crs,
+            transform=transform,
+            nodata=head.nodata,
+            compress="deflate",
+        ) as ds:
             ds.write(data)
         if fmt == "tif":
             return mem.read()
         from rasterio.shutil import copy
+
         with mem.open() as ds, MemoryFile(ext=".asc") as out:
             # GDAL's AAIGrid writer: the DEM with the .asc's two decimals; dx/dy where cells are not square
             copy(ds, out.name, driver="AAIGrid", **({"DECIMAL_PRECISION": 2} if decimals is not None else {}))

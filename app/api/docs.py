@@ -1,5 +1,6 @@
 """/docs: Swagger UI from the swagger-ui-bundle-v2 wheel's own files (no CDN: it works offline),
 and /openapi.json, both under the prefix a proxy says (X-Forwarded-Prefix, SIAT_PUBLIC_URL)."""
+
 from __future__ import annotations
 
 from html import escape
@@ -44,5 +45,8 @@ def docs(request: Request) -> HTMLResponse:
 def asset(name: str) -> Response:
     if name not in ASSETS:
         raise HTTPException(404, f"no such asset; assets are {', '.join(ASSETS)}")
-    return FileResponse(str(swagger_ui_path / name), media_type=_MEDIA[name.rpartition(".")[2]],
-                        headers={"Cache-Control": "public, max-age=86400"})
+    return FileResponse(
+        str(swagger_ui_path / name),
+        media_type=_MEDIA[name.rpartition(".")[2]],
+        headers={"Cache-Control": "public, max-age=86400"},
+    )

@@ -2,6 +2,7 @@
 case-insensitive KVP and its checked values, where a landscape lies without generating it, and
 cached image answers. Errors are OGCError here; each face writes its own exception report.
 """
+
 from __future__ import annotations
 
 import math
@@ -67,7 +68,9 @@ def number(kvp: dict, key: str, text: str | None = None) -> float:
 def whole(kvp: dict, key: str, low: int = 1, high: int = geo.MAX_PX) -> int:
     value = number(kvp, key, required(kvp, key))
     if value != int(value) or not low <= value <= high:
-        raise OGCError("InvalidParameterValue", key, f"{key} must be a whole number {low}..{high}, not {kvp[key]!r}")
+        raise OGCError(
+            "InvalidParameterValue", key, f"{key} must be a whole number {low}..{high}, not {kvp[key]!r}"
+        )
     return int(value)
 
 
@@ -84,8 +87,11 @@ def crs_code(kvp: dict, key: str) -> str:
     try:
         geo.crs_of(code)
     except InputError:
-        raise OGCError("InvalidCRS", key, f"{key} {code!r}: not a CRS this service knows; use one of "
-                                          f"{', '.join(geo.CRS_CODES)}") from None
+        raise OGCError(
+            "InvalidCRS",
+            key,
+            f"{key} {code!r}: not a CRS this service knows; use one of {', '.join(geo.CRS_CODES)}",
+        ) from None
     return geo.crs_name(code)
 
 
@@ -113,7 +119,7 @@ def spec_bounds(spec) -> tuple[float, float, float, float]:
     """A landscape's EPSG:3035 bounds from its spec alone (no generation): its centre's cell-
     snapped lower-left corner, as the generator places it."""
     loc = (spec.location.lat, spec.location.lon) if spec.location else DEFAULT_LOCATION
-    side = 2 ** spec.n + 1
+    side = 2**spec.n + 1
     xll, yll = lower_left(*loc, (side, side), 20.0)
     return xll, yll, xll + side * 20.0, yll + side * 20.0
 

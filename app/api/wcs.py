@@ -13,6 +13,7 @@ SCALEFACTOR; FORMAT image/tiff | application/x-ogc-aaigrid). Without subset or s
 grid itself: the same bytes as the REST .tif. Errors: a ServiceExceptionReport (1.0.0) or an
 ows:ExceptionReport (2.0.1) naming the key at fault.
 """
+
 from __future__ import annotations
 
 import logging
@@ -60,8 +61,11 @@ def _xml(root) -> Response:
     return Response(ET.tostring(root, xml_declaration=True, encoding="utf-8"), media_type="application/xml")
 
 
-@router.get("/wcs", summary="OGC WCS 1.0.0 / 2.0.1: GetCapabilities, DescribeCoverage, GetCoverage",
-            response_class=Response)
+@router.get(
+    "/wcs",
+    summary="OGC WCS 1.0.0 / 2.0.1: GetCapabilities, DescribeCoverage, GetCoverage",
+    response_class=Response,
+)
 def wcs(request: Request) -> Response:
     kvp = ogc.kvp_of(request)
     asked = kvp.get("VERSION") or kvp.get("ACCEPTVERSIONS", "").split(",")[0].strip() or "2.0.1"
@@ -74,24 +78,39 @@ def wcs(request: Request) -> Response:
         if req == "getcapabilities":
             accepted = [v.strip() for v in kvp.get("ACCEPTVERSIONS", "").split(",") if v.strip()]
             if accepted and not {"1.0.0", "2.0.1", "2.0.0"} & set(accepted):
-                raise ogc.OGCError("VersionNegotiationFailed", "ACCEPTVERSIONS", f"ACCEPTVERSIONS {accepted}: "
-                                   "this service speaks WCS 1.0.0 and 2.0.1")
+                raise ogc.OGCError(
+                    "VersionNegotiationFailed",
+                    "ACCEPTVERSIONS",
+                    f"ACCEPTVERSIONS {accepted}: this service speaks WCS 1.0.0 and 2.0.1",
+                )
             return capabilities10(request) if version == "1.0.0" else capabilities20(request)
         if kvp.get("VERSION") and kvp["VERSION"] not in ("1.0.0", "2.0.1", "2.0.0"):
-            raise ogc.OGCError("InvalidParameterValue", "VERSION", f"VERSION {kvp['VERSION']!r}: this service "
-                                                                   "speaks WCS 1.0.0 and 2.0.1")
+            raise ogc.OGCError(
+                "InvalidParameterValue",
+                "VERSION",
+                f"VERSION {kvp['VERSION']!r}: this service speaks WCS 1.0.0 and 2.0.1",
+            )
         if req == "describecoverage":
             return describe10(request, kvp) if version == "1.0.0" else describe20(request, kvp)
         if req == "getcoverage":
             return get_coverage10(request, kvp) if version == "1.0.0" else get_coverage20(request, kvp)
-        raise ogc.OGCError("OperationNotSupported", "REQUEST", f"REQUEST {kvp['REQUEST']!r}: use GetCapabilities, "
-                                                               "DescribeCoverage or GetCoverage")
+        raise ogc.OGCError(
+            "OperationNotSupported",
+            "REQUEST",
+            f"REQUEST {kvp['REQUEST']!r}: use GetCapabilities, DescribeCoverage or GetCoverage",
+        )
     except ogc.OGCError as e:
         return exception_report(e, version)
     except EngineError as e:
         key = "COVERAGE" if version == "1.0.0" else "COVERAGEID"
-        locators = {"bbox": "BBOX" if version == "1.0.0" else "SUBSET", "width": "WIDTH", "height": "HEIGHT",
-                    "crs": "CRS", "layer": key, "landscape": key}
+        locators = {
+            "bbox": "BBOX" if version == "1.0.0" else "SUBSET",
+            "width": "WIDTH",
+            "height": "HEIGHT",
+            "crs": "CRS",
+            "layer": key,
+            "landscape": key,
+        }
         return exception_report(ogc.engine_error(e, lambda f: locators.get(f, f.upper())), version)
     except Exception as e:  # a bug: still the report the client expects
         log.error("unexpected error", exc_info=e)
@@ -107,16 +126,24 @@ def exception_report(e: ogc.OGCError, version: str) -> Response:
         media = "application/vnd.ogc.se_xml"
     else:
         root = ET.Element(f"{{{OWS20}}}ExceptionReport", {"version": "2.0.0"}, nsmap={"ows": OWS20})
-        ex = _el(root, f"{{{OWS20}}}Exception", {"exceptionCode": e.code} | ({"locator": e.locator} if e.locator
-                                                                             else {}))
+        ex = _el(
+            root,
+            f"{{{OWS20}}}Exception",
+            {"exceptionCode": e.code} | ({"locator": e.locator} if e.locator else {}),
+        )
         _el(ex, f"{{{OWS20}}}ExceptionText", text=e.text)
         media = "application/xml"
     status = 404 if e.code in ("NoSuchCoverage", "CoverageNotDefined") else e.status
-    return Response(ET.tostring(root, xml_declaration=True, encoding="utf-8"), status_code=status,
-                    headers=e.headers, media_type=media)
+    return Response(
+        ET.tostring(root, xml_declaration=True, encoding="utf-8"),
+        status_code=status,
+        headers=e.headers,
+        media_type=media,
+    )
 
 
 # --- the coverages --------------------------------------------------------------------------
+
 
 def _offered(spec) -> list[str]:
     names = ["dem"]
@@ -143,25 +170,41 @@ def _coverage(request: Request, name: str, key: str):
     except (ogc.OGCError, EngineError):
         spec = None
     if spec is None or layer not in _offered(spec):
-        raise ogc.OGCError("NoSuchCoverage", key, f"{key}: no coverage {name!r}; GetCapabilities lists them", 404)
+        raise ogc.OGCError(
+            "NoSuchCoverage", key, f"{key}: no coverage {name!r}; GetCapabilities lists them", 404
+        )
     return ident, spec, layer
 
 
 def _label(spec, layer: str) -> str:
-    what = ("elevation (m)" if layer == "dem" else "sub-land-use codes" if layer.endswith("-sub")
-            else "change codes (from * 10 + to)" if layer.endswith("-changes") else "land-use codes")
+    what = (
+        "elevation (m)"
+        if layer == "dem"
+        else "sub-land-use codes"
+        if layer.endswith("-sub")
+        else "change codes (from * 10 + to)"
+        if layer.endswith("-changes")
+        else "land-use codes"
+    )
     return f"{spec.region} {spec.name}: {layer}, {what}".replace("  ", " ")
 
 
 def _wgs84(bounds) -> tuple[float, float, float, float]:
     from rasterio.warp import transform_bounds
+
     return transform_bounds(geo.native_crs(), geo.crs_of("CRS:84"), *bounds, densify_pts=21)
 
 
 def _answer(request: Request, ident: str, layer: str, target: geo.Box | None, fmt: str) -> Response:
-    parts = ("coverage", ogc.spec_key_of(request, ident), layer, fmt,
-             None if target is None else (target.crs, target.x0, target.y0, target.x1, target.y1,
-                                          target.width, target.height))
+    parts = (
+        "coverage",
+        ogc.spec_key_of(request, ident),
+        layer,
+        fmt,
+        None
+        if target is None
+        else (target.crs, target.x0, target.y0, target.x1, target.y1, target.width, target.height),
+    )
 
     def make() -> bytes:
         return geo.coverage(ogc.landscape_for(request, ident, "COVERAGE"), layer, target, fmt)
@@ -173,6 +216,7 @@ def _answer(request: Request, ident: str, layer: str, target: geo.Box | None, fm
 
 
 # --- WCS 1.0.0 ------------------------------------------------------------------------------
+
 
 def capabilities10(request: Request) -> Response:
     href = f"{base_of(request)}/wcs?"
@@ -211,7 +255,7 @@ def describe10(request: Request, kvp: dict) -> Response:
     for name in ogc.required(kvp, "COVERAGE").split(","):
         ident, spec, layer = _coverage(request, name.strip(), "COVERAGE")
         x0, y0, x1, y1 = bounds = ogc.spec_bounds(spec)
-        side = 2 ** spec.n + 1
+        side = 2**spec.n + 1
         offering = _el(root, W + "CoverageOffering")
         _el(offering, W + "name", text=ogc.layer_name(ident, layer))
         _el(offering, W + "label", text=_label(spec, layer))
@@ -263,7 +307,10 @@ def get_coverage10(request: Request, kvp: dict) -> Response:
         raise ogc.OGCError("InvalidParameterValue", "BBOX", "BBOX must have minx < maxx and miny < maxy")
     if out_code != code:
         from rasterio.warp import transform_bounds
-        x0, y0, x1, y1 = transform_bounds(geo.crs_of(code), geo.crs_of(out_code), x0, y0, x1, y1, densify_pts=21)
+
+        x0, y0, x1, y1 = transform_bounds(
+            geo.crs_of(code), geo.crs_of(out_code), x0, y0, x1, y1, densify_pts=21
+        )
     width, height = _size10(kvp, x1 - x0, y1 - y0)
     target = geo.box(out_code, [x0, y0, x1, y1], width, height)
     return _answer(request, ident, layer, _native_or(target, spec), fmt)
@@ -273,10 +320,15 @@ def _size10(kvp: dict, dx: float, dy: float) -> tuple[int, int]:
     if kvp.get("WIDTH") or kvp.get("HEIGHT"):
         return ogc.whole(kvp, "WIDTH"), ogc.whole(kvp, "HEIGHT")
     if kvp.get("RESX") or kvp.get("RESY"):
-        rx, ry = ogc.number(kvp, "RESX", ogc.required(kvp, "RESX")), ogc.number(kvp, "RESY", ogc.required(kvp, "RESY"))
+        rx, ry = (
+            ogc.number(kvp, "RESX", ogc.required(kvp, "RESX")),
+            ogc.number(kvp, "RESY", ogc.required(kvp, "RESY")),
+        )
         for key, r, d in (("RESX", rx, dx), ("RESY", ry, dy)):
             if r <= 0 or not 1 <= round(d / r) <= geo.MAX_PX:
-                raise ogc.OGCError("InvalidParameterValue", key, f"{key} must be > 0 and give 1..{geo.MAX_PX} cells")
+                raise ogc.OGCError(
+                    "InvalidParameterValue", key, f"{key} must be > 0 and give 1..{geo.MAX_PX} cells"
+                )
         return max(1, round(dx / rx)), max(1, round(dy / ry))
     raise ogc.OGCError("MissingParameterValue", "WIDTH", "WIDTH and HEIGHT (or RESX and RESY) are required")
 
@@ -284,44 +336,53 @@ def _size10(kvp: dict, dx: float, dy: float) -> tuple[int, int]:
 def _interpolation(kvp: dict, layer: str) -> None:
     method = kvp.get("INTERPOLATION", "").strip().lower()
     if method and method not in ("nearest neighbor", "nearest", "bilinear"):
-        raise ogc.OGCError("InvalidParameterValue", "INTERPOLATION",
-                           f"INTERPOLATION {kvp['INTERPOLATION']!r}: use nearest neighbor or bilinear (the DEM "
-                           "is warped bilinearly, codes by the nearest cell)")
+        raise ogc.OGCError(
+            "InvalidParameterValue",
+            "INTERPOLATION",
+            f"INTERPOLATION {kvp['INTERPOLATION']!r}: use nearest neighbor or bilinear (the DEM "
+            "is warped bilinearly, codes by the nearest cell)",
+        )
 
 
 def _native_or(target: geo.Box, spec) -> geo.Box | None:
     """None (the grid as it is) when ``target`` is exactly the landscape's own grid."""
     if geo.crs_of(target.crs) != geo.native_crs() and target.crs.upper() != "EPSG:3035":
         return target
-    side = 2 ** spec.n + 1
-    same = all(math.isclose(a, b, abs_tol=1e-6) for a, b in zip(
-        (target.x0, target.y0, target.x1, target.y1), ogc.spec_bounds(spec)))
+    side = 2**spec.n + 1
+    same = all(
+        math.isclose(a, b, abs_tol=1e-6)
+        for a, b in zip((target.x0, target.y0, target.x1, target.y1), ogc.spec_bounds(spec))
+    )
     return None if same and target.width == side and target.height == side else target
 
 
 # --- WCS 2.0.1 ------------------------------------------------------------------------------
 
+
 def capabilities20(request: Request) -> Response:
     href = f"{base_of(request)}/wcs?"
-    O, W = f"{{{OWS20}}}", f"{{{WCS20}}}"
+    OW, W = f"{{{OWS20}}}", f"{{{WCS20}}}"
     root = ET.Element(W + "Capabilities", {"version": "2.0.1"}, nsmap=NS20)
-    ident = _el(root, O + "ServiceIdentification")
-    _el(ident, O + "Title", text="SIAT landscapes: grids as coverages")
-    _el(ident, O + "ServiceType", {"codeSpace": "OGC"}, "OGC WCS")
-    _el(ident, O + "ServiceTypeVersion", text="2.0.1")
+    ident = _el(root, OW + "ServiceIdentification")
+    _el(ident, OW + "Title", text="SIAT landscapes: grids as coverages")
+    _el(ident, OW + "ServiceType", {"codeSpace": "OGC"}, "OGC WCS")
+    _el(ident, OW + "ServiceTypeVersion", text="2.0.1")
     for profile in ("core", "get-kvp", "geotiff", "crs", "scaling"):
-        spec_uri = {"core": "WCS/2.0/conf/core", "get-kvp": "WCS_protocol-binding_get-kvp/1.0/conf/get-kvp",
-                    "geotiff": "GMLCOV_geotiff-coverages/1.0/conf/geotiff-coverage",
-                    "crs": "WCS_service-extension_crs/1.0/conf/crs",
-                    "scaling": "WCS_service-extension_scaling/1.0/conf/scaling"}[profile]
-        _el(ident, O + "Profile", text=f"http://www.opengis.net/spec/{spec_uri}")
-    provider = _el(root, O + "ServiceProvider")  # required by OWS Common 2.0 (and OWSLib)
-    _el(provider, O + "ProviderName", text="SIAT landscapes")
-    _el(_el(provider, O + "ServiceContact"), O + "IndividualName", text="SIAT landscapes service")
-    ops = _el(root, O + "OperationsMetadata")
+        spec_uri = {
+            "core": "WCS/2.0/conf/core",
+            "get-kvp": "WCS_protocol-binding_get-kvp/1.0/conf/get-kvp",
+            "geotiff": "GMLCOV_geotiff-coverages/1.0/conf/geotiff-coverage",
+            "crs": "WCS_service-extension_crs/1.0/conf/crs",
+            "scaling": "WCS_service-extension_scaling/1.0/conf/scaling",
+        }[profile]
+        _el(ident, OW + "Profile", text=f"http://www.opengis.net/spec/{spec_uri}")
+    provider = _el(root, OW + "ServiceProvider")  # required by OWS Common 2.0 (and OWSLib)
+    _el(provider, OW + "ProviderName", text="SIAT landscapes")
+    _el(_el(provider, OW + "ServiceContact"), OW + "IndividualName", text="SIAT landscapes service")
+    ops = _el(root, OW + "OperationsMetadata")
     for op in ("GetCapabilities", "DescribeCoverage", "GetCoverage"):
-        http = _el(_el(_el(ops, O + "Operation", {"name": op}), O + "DCP"), O + "HTTP")
-        _el(http, O + "Get", {f"{{{XLINK}}}href": href})
+        http = _el(_el(_el(ops, OW + "Operation", {"name": op}), OW + "DCP"), OW + "HTTP")
+        _el(http, OW + "Get", {f"{{{XLINK}}}href": href})
     meta = _el(root, W + "ServiceMetadata")
     for f in FORMATS_20:
         if f != "text/plain":
@@ -332,9 +393,9 @@ def capabilities20(request: Request) -> Response:
         _el(summary, W + "CoverageId", text=name)
         _el(summary, W + "CoverageSubtype", text="RectifiedGridCoverage")
         w, s, e, n = _wgs84(bounds)
-        box = _el(summary, O + "WGS84BoundingBox")
-        _el(box, O + "LowerCorner", text=f"{w:.8f} {s:.8f}")
-        _el(box, O + "UpperCorner", text=f"{e:.8f} {n:.8f}")
+        box = _el(summary, OW + "WGS84BoundingBox")
+        _el(box, OW + "LowerCorner", text=f"{w:.8f} {s:.8f}")
+        _el(box, OW + "UpperCorner", text=f"{e:.8f} {n:.8f}")
     return _xml(root)
 
 
@@ -346,22 +407,27 @@ def describe20(request: Request, kvp: dict) -> Response:
         ident, spec, layer = _coverage(request, name.strip(), "COVERAGEID")
         cid = ogc.layer_name(ident, layer)
         x0, y0, x1, y1 = ogc.spec_bounds(spec)
-        side = 2 ** spec.n + 1
+        side = 2**spec.n + 1
         desc = _el(root, W + "CoverageDescription", {G + "id": cid})
         # EPSG:3035's own axis order: northing (Y), then easting (X)
-        env = _el(_el(desc, G + "boundedBy"), G + "Envelope", {"srsName": srs, "axisLabels": "Y X",
-                                                                 "uomLabels": "m m", "srsDimension": "2"})
+        env = _el(
+            _el(desc, G + "boundedBy"),
+            G + "Envelope",
+            {"srsName": srs, "axisLabels": "Y X", "uomLabels": "m m", "srsDimension": "2"},
+        )
         _el(env, G + "lowerCorner", text=f"{y0:.3f} {x0:.3f}")
         _el(env, G + "upperCorner", text=f"{y1:.3f} {x1:.3f}")
         _el(desc, W + "CoverageId", text=cid)
-        grid = _el(_el(desc, G + "domainSet"), G + "RectifiedGrid", {G + "id": f"grid-{cid}", "dimension": "2"})
+        grid = _el(
+            _el(desc, G + "domainSet"), G + "RectifiedGrid", {G + "id": f"grid-{cid}", "dimension": "2"}
+        )
         limits = _el(_el(grid, G + "limits"), G + "GridEnvelope")
         _el(limits, G + "low", text="0 0")
         _el(limits, G + "high", text=f"{side - 1} {side - 1}")
         _el(grid, G + "axisLabels", text="i j")
         point = _el(_el(grid, G + "origin"), G + "Point", {G + "id": f"origin-{cid}", "srsName": srs})
         _el(point, G + "pos", text=f"{y1 - 10:.3f} {x0 + 10:.3f}")  # centre of the north-west cell
-        _el(grid, G + "offsetVector", {"srsName": srs}, "0 20")   # i: east
+        _el(grid, G + "offsetVector", {"srsName": srs}, "0 20")  # i: east
         _el(grid, G + "offsetVector", {"srsName": srs}, "-20 0")  # j: south
         record = _el(_el(desc, f"{{{GMLCOV}}}rangeType"), f"{{{SWE}}}DataRecord")
         quantity = _el(_el(record, f"{{{SWE}}}field", {"name": layer}), f"{{{SWE}}}Quantity")
@@ -379,8 +445,19 @@ def describe20(request: Request, kvp: dict) -> Response:
 _SUBSET = re.compile(r"^\s*(\w+)(?:,[^()]*)?\(\s*([^,()]*?)\s*(?:,\s*([^,()]*?)\s*)?\)\s*$")
 _SCALE = re.compile(r"^\s*(\w+)\(\s*([^()]*?)\s*\)\s*$")
 #: Axis labels of a subset, by whether they name easting/longitude ("x") or northing/latitude ("y").
-_AXES = {"x": "x", "e": "x", "easting": "x", "long": "x", "lon": "x", "longitude": "x", "y": "y", "n": "y",
-         "northing": "y", "lat": "y", "latitude": "y"}
+_AXES = {
+    "x": "x",
+    "e": "x",
+    "easting": "x",
+    "long": "x",
+    "lon": "x",
+    "longitude": "x",
+    "y": "y",
+    "n": "y",
+    "northing": "y",
+    "lat": "y",
+    "latitude": "y",
+}
 
 
 def get_coverage20(request: Request, kvp: dict) -> Response:
@@ -388,8 +465,11 @@ def get_coverage20(request: Request, kvp: dict) -> Response:
     fmt_text = kvp.get("FORMAT", "image/tiff")
     fmt = FORMATS_20.get(fmt_text.lower())
     if fmt is None:
-        raise ogc.OGCError("InvalidParameterValue", "FORMAT", f"FORMAT {fmt_text!r}: use image/tiff or "
-                                                              "application/x-ogc-aaigrid")
+        raise ogc.OGCError(
+            "InvalidParameterValue",
+            "FORMAT",
+            f"FORMAT {fmt_text!r}: use image/tiff or application/x-ogc-aaigrid",
+        )
     subsetting = _crs20(kvp, "SUBSETTINGCRS")
     output = _crs20(kvp, "OUTPUTCRS") or subsetting or "EPSG:3035"
     subsetting = subsetting or "EPSG:3035"
@@ -403,8 +483,11 @@ def get_coverage20(request: Request, kvp: dict) -> Response:
         m = _SUBSET.match(text)
         axis = _AXES.get(m.group(1).lower()) if m else None
         if axis is None or m.group(3) is None:
-            raise ogc.OGCError("InvalidSubsetting" if m else "InvalidParameterValue", "SUBSET",
-                               f"SUBSET {text!r}: use Y(low,high) and X(low,high) (E/N, Lat/Long too)")
+            raise ogc.OGCError(
+                "InvalidSubsetting" if m else "InvalidParameterValue",
+                "SUBSET",
+                f"SUBSET {text!r}: use Y(low,high) and X(low,high) (E/N, Lat/Long too)",
+            )
         if axis in seen:
             raise ogc.OGCError("InvalidAxisLabel", "SUBSET", f"SUBSET: axis {m.group(1)} given twice")
         seen.add(axis)
@@ -417,6 +500,7 @@ def get_coverage20(request: Request, kvp: dict) -> Response:
     box = [lo["x"], lo["y"], hi["x"], hi["y"]]
     if output != subsetting:
         from rasterio.warp import transform_bounds
+
         box = list(transform_bounds(geo.crs_of(subsetting), geo.crs_of(output), *box, densify_pts=21))
     width, height = _size20(kvp, box, output, spec)
     target = geo.box(output, box, width, height)
@@ -436,16 +520,20 @@ def _size20(kvp: dict, box, code: str, spec) -> tuple[int, int]:
             label = m.group(1).lower() if m else ""
             axis = {"i": "x", "j": "y"}.get(label) or _AXES.get(label)
             if axis is None:
-                raise ogc.OGCError("InvalidParameterValue", "SCALESIZE", f"SCALESIZE {part!r}: use i(width),j(height)")
+                raise ogc.OGCError(
+                    "InvalidParameterValue", "SCALESIZE", f"SCALESIZE {part!r}: use i(width),j(height)"
+                )
             sizes[axis] = ogc.whole({"SCALESIZE": m.group(2)}, "SCALESIZE")
         if set(sizes) != {"x", "y"}:
-            raise ogc.OGCError("InvalidParameterValue", "SCALESIZE", "SCALESIZE must give i(width) and j(height)")
+            raise ogc.OGCError(
+                "InvalidParameterValue", "SCALESIZE", "SCALESIZE must give i(width) and j(height)"
+            )
         return sizes["x"], sizes["y"]
     factor = ogc.number(kvp, "SCALEFACTOR") if kvp.get("SCALEFACTOR") else 1.0
     if factor <= 0:
         raise ogc.OGCError("InvalidScaleFactor", "SCALEFACTOR", "SCALEFACTOR must be > 0")
     native = ogc.spec_bounds(spec)
-    cells = 2 ** spec.n + 1
+    cells = 2**spec.n + 1
     if code != "EPSG:3035":  # as many cells across as the landscape's own part of the box
         full = geo.bounds_in_crs(native, code)
         fx, fy = (box[2] - box[0]) / (full[2] - full[0]), (box[3] - box[1]) / (full[3] - full[1])

@@ -70,8 +70,10 @@ class ViewParams(BaseModel):
     poi: POI | None = None
     yaw: float = Field(0.0, allow_inf_nan=False, description="degrees clockwise from north")
     pitch: float = Field(20.0, ge=-90, le=90, allow_inf_nan=False, description="degrees, positive looks down")
-    distance: float | None = Field(None, gt=0, le=MAX_DISTANCE, allow_inf_nan=False, description="metres to the POI")
-    aov: float = Field(45.0, gt=0, lt=180, allow_inf_nan=False, description="full vertical angle of view, degrees")
+    distance: float | None = Field(None, gt=0, le=MAX_DISTANCE, allow_inf_nan=False,
+                                   description="metres to the POI")
+    aov: float = Field(45.0, gt=0, lt=180, allow_inf_nan=False,
+                       description="full vertical angle of view, degrees")
     roll: float = Field(0.0, allow_inf_nan=False, description="degrees, clockwise")
     width: int = Field(1024, ge=MIN_SIZE, le=MAX_SIZE)
     height: int = Field(768, ge=MIN_SIZE, le=MAX_SIZE)

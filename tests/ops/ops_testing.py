@@ -215,7 +215,7 @@ def settings_table() -> str:
     rows = ["| variable | default | valid | meaning |", "|---|---|---|---|"]
     for name, field in Settings.model_fields.items():
         default = "none" if field.default is None else str(field.default).lower() if isinstance(
-            field.default, bool) else str(field.default)
+            field.default, bool) else ",".join(field.default) if isinstance(field.default, list) else str(field.default)
         bounds = []
         for m in field.metadata:
             for attr, sign in (("ge", ">="), ("gt", ">"), ("le", "<=")):

@@ -20,14 +20,15 @@ def test_a_page_on_another_origin_reads_grids_and_maps(browser, web_server):
     refused = []
     w.page.on("response", lambda r: refused.append(r.url) if r.status >= 400 else None)
     w.page.goto(f"{page_origin}/crossdomain.xml")  # any page of the other origin will do
-    result = w.page.evaluate("""async (api) => {
+    result = w.page.evaluate(
+        """async (api) => {
         const grid = await fetch(api + '/api/v1/landscapes/MT00/grids/baseline.asc',
-                                 {headers: {Range: 'bytes=0-9'}});   // Range: not a simple header, so preflighted
+                                 {headers: {Range: 'bytes=0-9'}});  // not a simple header: preflighted
         const text = await grid.text();
         const img = new Image();
         img.crossOrigin = 'anonymous';
-        img.src = api + '/wms?SERVICE=WMS&VERSION=1.3.0&REQUEST=GetMap&LAYERS=MT00.baseline&STYLES=&CRS=CRS:84'
-                + '&BBOX=14.3,35.8,14.6,36.1&WIDTH=64&HEIGHT=64&FORMAT=image/png';
+        img.src = api + '/wms?SERVICE=WMS&VERSION=1.3.0&REQUEST=GetMap&LAYERS=MT00.baseline&STYLES='
+                + '&CRS=CRS:84&BBOX=14.3,35.8,14.6,36.1&WIDTH=64&HEIGHT=64&FORMAT=image/png';
         await img.decode();
         const canvas = document.createElement('canvas');
         canvas.width = canvas.height = 64;
@@ -36,7 +37,9 @@ def test_a_page_on_another_origin_reads_grids_and_maps(browser, web_server):
         const px = ctx.getImageData(0, 0, 64, 64).data;    // throws if the image tainted the canvas
         return {status: grid.status, text, range: grid.headers.get('content-range'),
                 etag: grid.headers.get('etag'), painted: px.some(v => v !== 0 && v !== 255)};
-    }""", web_server.url)
+    }""",
+        web_server.url,
+    )
     assert result["status"] == 206 and result["text"] == "ncols 257\n"[:10]
     assert result["range"].startswith("bytes 0-9/") and result["etag"]
     assert result["painted"]
