@@ -7,13 +7,16 @@ Ranges, Gzip, HeadAsGet, the views' cache front (app.api.front), BodyLimit, Soap
 """
 from __future__ import annotations
 
+import functools
 import gzip
 import logging
 import os
 import re
 import time
 import uuid
+from collections import OrderedDict
 
+import anyio
 from fastapi.responses import JSONResponse
 
 from engine.errors import InputError
@@ -230,8 +233,12 @@ class Gzip:
              b"application/gml+xml", b"application/vnd.oai.openapi")
     MIN_BYTES = 1024
 
+    KEEP_BYTES = 32 << 20  # gzipped answers kept by ETag, so a hit is not compressed again
+
     def __init__(self, app, enabled: bool = True):
         self.app, self.enabled = app, enabled
+        self._done: OrderedDict[bytes, bytes] = OrderedDict()
+        self._done_bytes = 0
 
     async def __call__(self, scope, receive, send):
         if (not self.enabled or scope["type"] != "http" or scope["method"] != "GET"
@@ -245,8 +252,8 @@ class Gzip:
             for message in messages:
                 await send(message)
             return
-        packed = gzip.compress(body, compresslevel=5, mtime=0)
         etag = _header(headers, b"etag")
+        packed = await self._packed(body, etag)
         add = [(b"content-encoding", b"gzip"), (b"content-length", str(len(packed)).encode()),
                (b"vary", b"Accept-Encoding")]
         if etag is not None:
@@ -254,6 +261,23 @@ class Gzip:
         headers = _replace_headers(headers, {b"content-length", b"etag", b"vary", b"accept-ranges"}, add)
         await send({"type": "http.response.start", "status": 200, "headers": headers})
         await send({"type": "http.response.body", "body": packed})
+
+
+    async def _packed(self, body: bytes, etag: bytes | None) -> bytes:
+        """The gzipped body: the one made before for the same strong ETag (the same bytes), else
+        compressed, off the event loop when large (an n = 10 grid is 7 MB)."""
+        strong = etag is not None and not etag.startswith(b"W/")
+        if strong and etag in self._done:
+            self._done.move_to_end(etag)
+            return self._done[etag]
+        pack = functools.partial(gzip.compress, body, compresslevel=5, mtime=0)
+        packed = await anyio.to_thread.run_sync(pack) if len(body) > 256 << 10 else pack()
+        if strong:
+            self._done[etag] = packed
+            self._done_bytes += len(packed)
+            while self._done_bytes > self.KEEP_BYTES:
+                self._done_bytes -= len(self._done.popitem(last=False)[1])
+        return packed
 
 
 def _accepts_gzip(headers) -> bool:
