@@ -19,7 +19,7 @@ from .cache import LayeredCache, cache_key
 from .errors import Busy, NotFoundError, SpecError
 from .export import header, layer, layer_names, report_json
 from .flight import SingleFlight
-from .grids import PRJ_WKT, to_ascii
+from .grids import GRIDS_VERSION, PRJ_WKT, to_ascii
 from .landscape import Landscape, generate
 from .spec import LandscapeSpec, parse_spec, preset_spec, presets, spec_key
 
@@ -53,9 +53,16 @@ class LandscapeStore:
 
     def create(self, data) -> str:
         """Validate and keep a spec; its id."""
-        spec = data if isinstance(data, LandscapeSpec) else parse_spec(data)
+        limit = f"must be <= {self.max_n} through this service"
+        try:
+            spec = data if isinstance(data, LandscapeSpec) else parse_spec(data)
+        except SpecError as e:  # an n over the spec's own bound: this service's limit is the rule to tell
+            n = data.get("n") if isinstance(data, dict) else None
+            if not (isinstance(n, int) and n > self.max_n):
+                raise
+            raise SpecError([(f, f"{limit} (got {n})" if f == "n" else r) for f, r in e.problems]) from None
         if spec.n > self.max_n:
-            raise SpecError(("n", f"must be <= {self.max_n} through this service (got {spec.n})"))
+            raise SpecError(("n", f"{limit} (got {spec.n})"))
         from .spec import Plan
         Plan(spec)  # shares and the rest must resolve, or it is refused now, not on first use
         key = spec_key(spec)
@@ -127,7 +134,7 @@ class LandscapeStore:
     def grid_key(self, ident: str, name: str, fmt: str) -> str:
         if fmt not in GRID_FORMATS:
             raise NotFoundError(f"grid format {fmt!r}: formats are {', '.join(GRID_FORMATS)}", "format")
-        return cache_key("grid", self._known(ident)[1], name, fmt, __version__)
+        return cache_key("grid", self._known(ident)[1], name, fmt, __version__, GRIDS_VERSION)
 
     def grid(self, ident: str, name: str, fmt: str) -> tuple[bytes, str, bool]:
         """(bytes, key, hit) of a grid layer as ESRI ASCII, its .prj, or GeoTIFF."""
