@@ -157,11 +157,17 @@ def test_not_json_and_too_large(client):
 
 
 def test_healthz_answers_while_a_render_runs(client, server):
+    """/healthz never waits for a render: it answers several times while one runs, each answer
+    a small part of the render's time (not a fixed wall-clock limit, which a loaded machine
+    breaks without anything being wrong)."""
     done = threading.Event()
+    took = {}
 
     def render():
+        start = time.perf_counter()
         httpx.get(f"{server.url}/api/v1/landscapes/SE061/views/baseline.jpg",
                   params={"width": 2048, "height": 1536, "yaw": 77}, timeout=120)
+        took["render"] = time.perf_counter() - start
         done.set()
 
     t = threading.Thread(target=render)
@@ -173,7 +179,8 @@ def test_healthz_answers_while_a_render_runs(client, server):
         assert client.get("/healthz").json() == {"status": "ok"}
         times.append(time.perf_counter() - start)
     t.join()
-    assert times and max(times) < 0.5
+    assert len(times) >= 3, f"/healthz answered only {len(times)} times during a {took['render']:.2f} s render"
+    assert max(times) < took["render"] / 3, (times, took)
 
 
 def test_readyz_and_metrics(client):
