@@ -27,13 +27,16 @@ def _root() -> None:
 
 def load_spec(region: str | None, spec_file: Path | None, seed: int | None, n: int | None):
     """The spec from a preset region or a JSON file, with --seed / --n applied."""
-    from engine.spec import parse_spec, preset_spec
+    from engine.spec import MAX_SPEC_BYTES, check_spec_bytes, parse_spec, preset_spec
     if (region is None) == (spec_file is None):
         raise SpecError(("--region/--spec", "give exactly one of --region CODE or --spec FILE.json"))
     if region is not None:
         return preset_spec(region, seed=seed, n=n)
     try:
-        data = json.loads(spec_file.read_text(encoding="utf-8"))
+        with spec_file.open("rb") as f:
+            raw = f.read(MAX_SPEC_BYTES + 1)  # not more than the limit, whatever the file holds
+        check_spec_bytes(max(len(raw), spec_file.stat().st_size if len(raw) > MAX_SPEC_BYTES else 0), "--spec")
+        data = json.loads(raw.decode("utf-8"))
     except FileNotFoundError:
         raise SpecError(("--spec", f"{spec_file}: no such file")) from None
     except OSError as e:
@@ -172,12 +175,18 @@ def serve(
                                 help="worker processes (default SIAT_WORKERS or 1)"),
 ):
     """Run the web service: REST (/api/v1), OGC WPVS (/wpvs), SOAP (/soap?wsdl), /metrics."""
+    import functools
+
     import uvicorn
+
+    from app.protocol import TimedH11Protocol
+    from engine.specstore import open_spec_store
     if host is not None:
         os.environ["SIAT_HOST"] = host
     if port is not None:
         os.environ["SIAT_PORT"] = str(port)
     settings = _env_settings()
+    open_spec_store(settings.spec_db_url).close()  # a SQLite file it cannot open: one line, now
     from app.logs import configure
     configure(settings.log_json, settings.log_level)
     url = f"http://{settings.host}:{settings.port}"
@@ -185,7 +194,10 @@ def serve(
     # After a graceful shutdown uvicorn re-raises the SIGTERM it handled, and the process would
     # end as killed by it (143); a stop that let in-flight requests finish is status 0.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
-    uvicorn.run("app.main:create_app", factory=True, host=settings.host, port=settings.port,
+    # request heads and bodies with deadlines (app/protocol.py): slow clients cannot hold connections
+    http = functools.partial(TimedH11Protocol, header_timeout_s=settings.header_timeout_s,
+                             body_timeout_s=settings.body_timeout_s)
+    uvicorn.run("app.main:create_app", factory=True, host=settings.host, port=settings.port, http=http,
                 workers=workers, log_config=None, access_log=False, timeout_graceful_shutdown=30)
 
 
@@ -268,7 +280,8 @@ def _env_settings():
     try:
         return Settings()
     except ValidationError as e:
-        raise InputError([("SIAT_" + "_".join(map(str, err["loc"])).upper(), err["msg"])
+        raise InputError([("SIAT_" + "_".join(map(str, err["loc"])).upper(),
+                           err["msg"].removeprefix("Value error, "))
                           for err in e.errors()]) from None
 
 
@@ -325,7 +338,7 @@ def _warm_slice(jobs, done) -> None:
     from app.service import build_store
     from app.params import view_params
     from engine.render import render_view
-    store = build_store(_env_settings())
+    store = build_store(_env_settings(), specs=False)  # presets only
     try:
         for ident, scenario, given in jobs:
             params = view_params({**given, "format": "jpeg"})

@@ -21,17 +21,22 @@ from engine.errors import (
     NotFoundError,
     RenderUnavailable,
     SpecError,
+    TooLarge,
 )
+from engine.specstore import SpecConflict, SpecStoreUnavailable
 
 log = logging.getLogger("siat")
 
 STATUS: tuple[tuple[type[EngineError], int], ...] = (
+    (TooLarge, 413),
     (SpecError, 422),
     (GridError, 422),
     (InputError, 422),
     (NotFoundError, 404),
     (Busy, 503),
     (RenderUnavailable, 503),
+    (SpecStoreUnavailable, 503),  # the database: try again shortly (Retry-After)
+    (SpecConflict, 500),  # an id stored with other bytes: ours to look into, never the client's
     (EngineError, 500),
 )
 
@@ -51,7 +56,9 @@ def body(exc: Exception, status: int) -> dict:
 
 
 def headers_for(exc: EngineError) -> dict[str, str]:
-    return {"Retry-After": str(exc.retry_after_s)} if isinstance(exc, Busy) else {}
+    """Retry-After for what passes (Busy, SpecStoreUnavailable: their retry_after_s)."""
+    retry = getattr(exc, "retry_after_s", None)
+    return {"Retry-After": str(retry)} if retry else {}
 
 
 def validation_problems(errors: list[dict]) -> list[tuple[str, str]]:
@@ -85,8 +92,8 @@ def add_handlers(app: FastAPI) -> None:
 
 async def engine_error(request: Request, exc: EngineError) -> JSONResponse:
     status = status_for(exc)
-    if isinstance(exc, Busy):
-        log.warning("busy: %s", exc)
+    if isinstance(exc, (Busy, SpecStoreUnavailable)):
+        log.warning("%s: %s", type(exc).__name__, exc)
     elif status >= 500:
         log.error("engine error", exc_info=exc)
     return JSONResponse(body(exc, status), status_code=status, headers=headers_for(exc))

@@ -30,11 +30,12 @@ from spyne.interface.wsdl import Wsdl11
 from spyne.protocol.soap import Soap11
 from spyne.server.wsgi import WsgiApplication
 
-from engine.errors import Busy, EngineError, InputError
+from engine.errors import EngineError, InputError
+from engine.spec import check_spec_bytes
 from engine.store import regions
 
 from .api.common import public_base
-from .errors import soap_faultcode
+from .errors import headers_for, soap_faultcode
 from .params import view_params
 
 TNS = "urn:siat:landscapes"
@@ -49,8 +50,8 @@ class Region(ComplexModel):
 
 
 def _fault(e: Exception, ctx=None) -> Fault:
-    if isinstance(e, Busy) and ctx is not None:  # as REST's 503: when to ask again
-        ctx.transport.resp_headers["Retry-After"] = str(e.retry_after_s)
+    if ctx is not None and isinstance(e, EngineError):  # as REST's 503: when to ask again
+        ctx.transport.resp_headers.update(headers_for(e))
     if isinstance(e, EngineError):
         return Fault(faultcode=soap_faultcode(e), faultstring=str(e))
     return Fault(faultcode="Server", faultstring="internal error")
@@ -82,7 +83,7 @@ def make_service(store, settings):
                 data, _, _ = store.grid(landscape, layer, "asc")
                 return data.decode("ascii")
             except Exception as e:
-                raise _fault(e) from None
+                raise _fault(e, ctx) from None
 
         @rpc(_returns=Array(Region))
         def ListRegions(ctx):
@@ -93,6 +94,7 @@ def make_service(store, settings):
         def CreateLandscape(ctx, spec):
             """Register a landscape spec (JSON text, as POST /api/v1/landscapes); its id."""
             try:
+                check_spec_bytes(len(spec.encode("utf-8", "surrogatepass")), "spec")  # as REST's body
                 try:
                     data = json.loads(spec)
                 except json.JSONDecodeError as e:
@@ -103,7 +105,7 @@ def make_service(store, settings):
                     raise InputError(("spec", "must be a JSON object"))
                 return store.create(data)
             except Exception as e:
-                raise _fault(e) from None
+                raise _fault(e, ctx) from None
 
     return SiatLandscapes
 

@@ -47,6 +47,7 @@ def start_server(cache_dir: str, **env) -> tuple[subprocess.Popen, str, float]:
     t0 = time.perf_counter()
     proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", str(port)], cwd=ROOT,
                             env={**os.environ, "SIAT_CACHE_DIR": cache_dir, "SIAT_LOG_JSON": "false",
+                                 "SIAT_SPEC_DB_URL": f"sqlite:///{cache_dir}/specs.sqlite3",
                                  "SIAT_LOG_LEVEL": "warning", **env},
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"

@@ -34,7 +34,7 @@ RUN apt-get update \
  && apt-get install -y --no-install-recommends libegl1 libopengl0 libgl1-mesa-dri libgomp1 \
  && rm -rf /var/lib/apt/lists/*
 RUN useradd --system --uid 10001 --user-group --create-home --home-dir /home/siat siat \
- && install -d -o siat -g siat /var/cache/siat /var/cache/numba
+ && install -d -o siat -g siat /var/cache/siat /var/cache/numba /var/lib/siat
 COPY --from=build /opt/venv /opt/venv
 COPY docker/entrypoint.sh /usr/local/bin/siat-entrypoint
 # SIAT_* are the service's settings (README.md, "Operations"); SIAT_WORKERS is the number of
@@ -47,7 +47,11 @@ ENV PATH=/opt/venv/bin:$PATH \
     SIAT_HOST=0.0.0.0 \
     SIAT_PORT=8000 \
     SIAT_WORKERS=2 \
-    SIAT_CACHE_DIR=/var/cache/siat
+    SIAT_CACHE_DIR=/var/cache/siat \
+    SIAT_SPEC_DB_URL=sqlite:////var/lib/siat/specs.sqlite3
+# the landscapes users POST (a single container's store; compose and Kubernetes use PostgreSQL):
+# apart from the caches, on a volume of its own so that they outlive the container
+VOLUME /var/lib/siat
 USER 10001:10001
 WORKDIR /home/siat
 # Compile the numba kernels now, into NUMBA_CACHE_DIR, for a generic x86-64 CPU (NUMBA_CPU_NAME):

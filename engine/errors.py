@@ -20,6 +20,10 @@ class InputError(EngineError):
         return self.problems[0][0]
 
 
+class TooLarge(InputError):
+    """Input over a size limit (a 413): names the field, the limit and the size given."""
+
+
 class SpecError(InputError):
     """A landscape spec that cannot be generated."""
 

@@ -46,6 +46,11 @@ class SingleFlight:
         run.set_result(result)
         return result, True
 
+    def __contains__(self, key: Hashable) -> bool:
+        """Whether a run of key is in flight now."""
+        with self._lock:
+            return key in self._runs
+
     def __len__(self) -> int:
         """Runs in flight now."""
         with self._lock:

@@ -60,6 +60,14 @@ class Landscape:
         return self.dem.shape
 
     @property
+    def nbytes(self) -> int:
+        """Bytes of its grids: what keeping it in memory costs (the store's memo is bounded by it)."""
+        grids = [self.dem, self.centres]
+        for sc in self.scenarios.values():
+            grids += [sc.landuse, sc.sub] + ([sc.changes] if sc.changes is not None else [])
+        return sum(g.nbytes for g in grids)
+
+    @property
     def baseline(self) -> Scenario:
         return self.scenarios["baseline"]
 

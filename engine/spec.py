@@ -29,7 +29,7 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from . import __version__
-from .errors import SpecError
+from .errors import SpecError, TooLarge
 from .landuse import KEYS, SIAT_SUB_PARENT
 
 # --- Elevation classes ----------------------------------------------------------------------
@@ -101,6 +101,16 @@ DEFAULT_ROUGHNESS = 1.0     # random range shrinks by 2**-r per level (r = 1: ha
 DEFAULT_LOCATION = (52.0, 10.0)
 
 SHARE_TOLERANCE = 0.005     # 0.5 % of the total
+
+# --- Work limits ----------------------------------------------------------------------------
+#: What one spec may ask for, on every face (REST, SOAP CreateLandscape, siat generate --spec),
+#: so that one request's work is bounded: a landscape holds 4 bytes a cell per scenario (land
+#: use, sub-land use, changes) and generation grows with cells x scenarios. The largest spec
+#: admitted (n = 10 with 16 scenarios, or n = 11 with 4) is about 70 MB and generates in a few
+#: seconds on 2 cores (benchmarks/limits.py), well inside the service's render timeout.
+MAX_SCENARIOS = 16          # the baseline and up to 15 policy cases (the report's have 2 or 3)
+MAX_CELL_SCENARIOS = 16 * 1025 ** 2
+MAX_SPEC_BYTES = 64 << 10   # the spec's JSON as sent: a 16-scenario spec in hectares is ~25 KB
 
 
 class _Model(BaseModel):
@@ -174,6 +184,21 @@ class LandscapeSpec(_Model):
         for key in v:
             if key not in KEYS:
                 raise ValueError(f"unknown land use {key!r}; expected one of {', '.join(KEYS)}")
+        return v
+
+    @field_validator("scenarios", mode="before")
+    @classmethod
+    def _bounded(cls, v, info):
+        """The work limits, before each scenario is read (a flood of them costs nothing)."""
+        if isinstance(v, dict):
+            if len(v) > MAX_SCENARIOS:
+                raise ValueError(f"at most {MAX_SCENARIOS} scenarios (the baseline and {MAX_SCENARIOS - 1} "
+                                 f"policy cases); got {len(v)}")
+            n = info.data.get("n")
+            if isinstance(n, int) and (2 ** n + 1) ** 2 * len(v) > MAX_CELL_SCENARIOS:
+                most = MAX_CELL_SCENARIOS // (2 ** n + 1) ** 2
+                raise ValueError(f"(2^n+1)^2 cells x scenarios must be at most {MAX_CELL_SCENARIOS}: "
+                                 f"at n = {n} at most {most} scenarios (got {len(v)})")
         return v
 
     @field_validator("scenarios")
@@ -325,6 +350,12 @@ def _interval(key: str, iv: Interval | None) -> dict[str, Any]:
     if iv is not None:
         out.update({k: v for k, v in iv.model_dump(exclude_unset=True).items()})
     return out
+
+
+def check_spec_bytes(size: int, field: str) -> None:
+    """TooLarge (a 413) for a spec's JSON over MAX_SPEC_BYTES; field: what the face calls it."""
+    if size > MAX_SPEC_BYTES:
+        raise TooLarge((field, f"a landscape spec must be at most {MAX_SPEC_BYTES} bytes of JSON (got {size})"))
 
 
 def parse_spec(data: Any) -> LandscapeSpec:

@@ -18,6 +18,7 @@ putting an id again with the same bytes is a no-op, with other bytes it is refus
 """
 from __future__ import annotations
 
+import logging
 import re
 import sqlite3
 import threading
@@ -25,19 +26,25 @@ from pathlib import Path
 from typing import Protocol
 from urllib.parse import urlsplit
 
+from .errors import EngineError
+
 #: ids as the store hands them out (hex hashes), region codes, and room to spare
 ID_RULE = re.compile(r"[A-Za-z0-9_-]{1,128}")
 #: far above any spec the service admits (its request bodies are <= a few MiB)
 MAX_SPEC_BYTES = 16 << 20
 TABLE = "siat_specs"
 
+log = logging.getLogger("engine.specstore")
 
-class SpecStoreError(Exception):
+
+class SpecStoreError(EngineError):
     """Base of this module's errors."""
 
 
 class SpecStoreUnavailable(SpecStoreError):
     """The database cannot be reached or used now (a 503 to a client: try again later)."""
+
+    retry_after_s = 5
 
 
 class SpecConflict(SpecStoreError, ValueError):
@@ -122,7 +129,9 @@ class SQLiteSpecStore:
 
 class PostgresSpecStore:
     """Specs in a PostgreSQL table; one connection per store, shared by its threads under a lock,
-    reopened once when it was lost (a restarted server), then the call fails as unavailable."""
+    reopened once when it was lost (a restarted server), then the call fails as unavailable.
+    A server that is not up yet does not stop the store from being made: its first call that
+    reaches the server creates the table (a service starts, and is not ready until then)."""
 
     def __init__(self, url: str, *, connect_timeout_s: float = 5.0):
         import psycopg  # imported only where PostgreSQL is configured
@@ -132,15 +141,27 @@ class PostgresSpecStore:
         self._timeout = connect_timeout_s
         self._lock = threading.Lock()
         self._conn = None
+        self._created = False
         with self._lock:
-            self._call(self._create)
+            try:
+                self._call(lambda conn: None)
+            except SpecStoreUnavailable as e:
+                log.warning("%s; the service is not ready until it answers", e)
 
     def _connect(self):
         try:
-            return self._psycopg.connect(self.url, autocommit=True, application_name="siat-landscapes",
+            conn = self._psycopg.connect(self.url, autocommit=True, application_name="siat-landscapes",
                                          connect_timeout=max(1, round(self._timeout)))
         except self._psycopg.Error as e:
             raise SpecStoreUnavailable(f"spec store {self.shown}: {str(e).strip()}") from None
+        if not self._created:
+            try:
+                self._create(conn)
+            except self._psycopg.Error as e:
+                conn.close()
+                raise SpecStoreUnavailable(f"spec store {self.shown}: {str(e).strip()}") from None
+            self._created = True
+        return conn
 
     def _call(self, fn, *args):
         """fn(connection, *args) on the open connection; on a lost one, once more on a new one."""
@@ -203,18 +224,25 @@ def _without_password(url: str) -> str:
     return parts._replace(netloc=parts.netloc.replace(f":{parts.password}@", ":***@")).geturl()
 
 
-def open_spec_store(url: str) -> SpecStore:
-    """The store a URL names: sqlite:///relative, sqlite:////absolute, a plain path (SQLite), or
-    postgresql://... (PostgreSQL). Anything else is a ValueError naming the URL and the rule."""
+def parse_url(url: str) -> tuple[str, str]:
+    """("sqlite", path) or ("postgresql", url) of a store URL: sqlite:///relative,
+    sqlite:////absolute, a plain path (SQLite), or postgresql://... Anything else is a
+    ValueError naming the URL (without its password) and the rule."""
     scheme = urlsplit(url).scheme if "://" in url else ""
     if scheme in ("postgresql", "postgres"):
-        return PostgresSpecStore(url)
+        return "postgresql", url
     if scheme == "sqlite":
         path = url[len("sqlite:///"):] if url.startswith("sqlite:///") else ""
         if not path:
             raise ValueError(f"spec store URL {url!r}: sqlite:///relative/path or sqlite:////absolute/path")
-        return SQLiteSpecStore(path)
-    if scheme:
+        return "sqlite", path
+    if scheme or not url:
         raise ValueError(f"spec store URL {_without_password(url)!r}: must be sqlite:///<path>, "
                          "postgresql://... or a file path")
-    return SQLiteSpecStore(url)
+    return "sqlite", url
+
+
+def open_spec_store(url: str) -> SpecStore:
+    """The store a URL names (see parse_url)."""
+    kind, where = parse_url(url)
+    return PostgresSpecStore(where) if kind == "postgresql" else SQLiteSpecStore(where)

@@ -2,12 +2,16 @@
 
 Ids: a posted spec's id is the hash of its normalised JSON and the generator version
 (engine.spec.spec_key), so the same spec always gets the same id; a preset's region code is an
-id too. Specs are kept in their own small cache (any replica can regenerate a landscape from
-its spec: generation is deterministic); generated landscapes in a small in-process LRU; views
-and grids in the render cache, keyed by everything that decides their bytes.
+id too. What users POST (specs, indicator tables) is kept in the durable spec store
+(engine.specstore) before its id is handed out, so an id resolves for good, on any replica,
+whatever the caches drop: generation is deterministic, so the spec is all a replica needs.
+Generated landscapes are kept in a small in-process LRU bounded by their bytes; views and grids
+in the render cache, keyed by everything that decides their bytes.
 """
 from __future__ import annotations
 
+import json
+import logging
 import threading
 import time
 from collections import OrderedDict
@@ -16,51 +20,82 @@ from concurrent.futures import Future, ThreadPoolExecutor, TimeoutError as Futur
 
 from . import __version__
 from .cache import LayeredCache, cache_key
-from .errors import Busy, NotFoundError, SpecError
+from .errors import Busy, EngineError, NotFoundError, SpecError
 from .export import header, layer, layer_names, report_json
 from .flight import SingleFlight
 from .grids import PRJ_WKT, to_ascii
 from .landscape import Landscape, generate
 from .spec import LandscapeSpec, parse_spec, preset_spec, presets, spec_key
+from .specstore import SpecStore
+
+log = logging.getLogger("engine.store")
 
 #: Formats of a grid layer and their media types.
 GRID_FORMATS = {"asc": "text/plain; charset=us-ascii", "prj": "text/plain; charset=us-ascii",
                 "tif": "image/tiff"}
 VIEW_FORMATS = {"jpeg": "image/jpeg", "png": "image/png"}
+#: Generations queued or running at once; beyond it a request for a new landscape is Busy (503)
+#: at once rather than queued behind work that may outlast every request waiting for it.
+MAX_PENDING_GENERATIONS = 8
 
 
 class LandscapeStore:
     """create / spec / landscape / report / grid / view: the whole service, without HTTP."""
 
-    def __init__(self, cache: LayeredCache, specs: LayeredCache, *, max_n: int = 10,
-                 memo_size: int = 8, render_timeout_s: float = 30.0,
+    def __init__(self, cache: LayeredCache, specs: SpecStore | None, *, legacy: LayeredCache | None = None,
+                 max_n: int = 10, landscapes_bytes: int = 256 << 20, render_timeout_s: float = 30.0,
                  on_generate: Callable[[float], None] | None = None,
                  on_render: Callable[[float], None] | None = None):
-        self.cache, self.specs = cache, specs
+        """specs: the durable store (None: presets only, as `siat warm` needs); legacy: the caches
+        that held specs before it (read on a miss, for one release)."""
+        self.cache, self.specs, self.legacy = cache, specs, legacy
         self.max_n, self.render_timeout_s = max_n, render_timeout_s
         self.on_generate = on_generate or (lambda s: None)
         self.on_render = on_render or (lambda s: None)
         self._memo: OrderedDict[str, Landscape] = OrderedDict()
+        self._memo_bytes, self._memo_max = 0, landscapes_bytes
         self._ids: dict[str, tuple[LandscapeSpec, str]] = {}
-        self._memo_size = memo_size
         self._lock = threading.Lock()
-        self._generating = SingleFlight()  # landscapes, by spec key
+        self._generating = SingleFlight()  # landscapes, by spec key (outliving a request that gave up)
+        self._generations = ThreadPoolExecutor(max_workers=2, thread_name_prefix="generate")
         self._rendering = SingleFlight()  # renders under way, by view key (outliving a request that gave up)
         self._abandoned: set[str] = set()  # renders whose request gave up (Busy): they cache themselves
         self._renders = ThreadPoolExecutor(max_workers=2, thread_name_prefix="view")
 
+    # --- what users POST, kept for good ------------------------------------------------------
+
+    def keep(self, name: str, data: bytes) -> None:
+        """Store a user's document (``spec-<id>``, ``indicators-<id>``) durably; returns once it
+        is stored (SpecStoreUnavailable if it cannot be: no id is handed out then)."""
+        if self.specs is None:
+            raise EngineError("this process has no spec store (SIAT_SPEC_DB_URL)")
+        self.specs.put(name, data)
+
+    def kept(self, name: str) -> bytes | None:
+        """A document by name from the spec store; else from the caches that held specs before
+        it (for one release), copied into the store when found there."""
+        data = self.specs.get(name) if self.specs is not None else None
+        if data is None and self.legacy is not None and self.specs is not None:
+            found = self.legacy.get(name)
+            if found is not None:
+                data = _migrated(name, found[0])
+                self.specs.put(name, data)
+                log.info("spec store: %s copied in from the old cache", name)
+        return data
+
     # --- specs and ids ----------------------------------------------------------------------
 
     def create(self, data) -> str:
-        """Validate and keep a spec; its id."""
+        """Validate a spec and store it durably; its id (an id handed out is stored)."""
         spec = data if isinstance(data, LandscapeSpec) else parse_spec(data)
         if spec.n > self.max_n:
             raise SpecError(("n", f"must be <= {self.max_n} through this service (got {spec.n})"))
         from .spec import Plan
         Plan(spec)  # shares and the rest must resolve, or it is refused now, not on first use
         key = spec_key(spec)
-        self.specs.put(f"spec-{key}", spec.model_dump_json().encode())
-        self._ids.setdefault(key, (spec, key))
+        if key not in self._ids:  # known here: stored already (put here, or read from the store)
+            self.keep(f"spec-{key}", spec_record(spec))
+            self._remember(key, (spec, key))
         return key
 
     def known(self) -> list[tuple[str, LandscapeSpec]]:
@@ -82,26 +117,41 @@ class LandscapeStore:
         if ident in presets():
             spec = preset_spec(ident)
         else:
-            found = self.specs.get(f"spec-{ident}") if _is_key(ident) else None
+            found = self.kept(f"spec-{ident}") if _is_key(ident) else None
             if found is None:
                 shown = ident if len(ident) <= 64 else ident[:64] + "..."
                 raise NotFoundError(f"landscape {shown!r}: no such landscape (POST a spec to "
                                     f"/api/v1/landscapes, or use a region code: {', '.join(presets())})",
                                     "landscape")
-            spec = parse_spec(found[0])
-        known = self._ids[ident] = (spec, spec_key(spec))
+            spec, generator = read_record(found)
+            if generator == __version__ and spec_key(spec) != ident:
+                raise EngineError(f"spec store: the spec stored as {ident} has another id; not served")
+        return self._remember(ident, (spec, spec_key(spec)))
+
+    def _remember(self, ident: str, known: tuple[LandscapeSpec, str]) -> tuple[LandscapeSpec, str]:
+        self._ids[ident] = known
         while len(self._ids) > 4096:  # ids are tiny; the bound only stops a flood of posts
             self._ids.pop(next(iter(self._ids)))
         return known
 
-    def landscape(self, ident: str) -> Landscape:
-        """The generated landscape, from the memo or made once however many ask at a time."""
+    def landscape(self, ident: str, wait_s: float | None = None) -> Landscape:
+        """The generated landscape, from the memo or made once however many ask at a time (on
+        the store's generation workers). Waited for at most wait_s: then Busy, and the
+        generation goes on into the memo, so the retry the 503 asks for finds it."""
         spec, key = self._known(ident)
         with self._lock:
             if key in self._memo:
                 self._memo.move_to_end(key)
                 return self._memo[key]
-        return self._generating.run(key, lambda: self._generate(key, spec))[0]
+            if len(self._generating) >= MAX_PENDING_GENERATIONS and key not in self._generating:
+                raise Busy(f"the service is generating {MAX_PENDING_GENERATIONS} landscapes; retry shortly",
+                           retry_after_s=5)
+        future, _ = self._generating.join(key, lambda: self._generations.submit(self._generate, key, spec))
+        try:
+            return future.result(timeout=wait_s)
+        except FutureTimeout:
+            raise Busy(f"the landscape is still generating after {wait_s:g} s; retry shortly",
+                       retry_after_s=max(1, int(wait_s / 2))) from None
 
     def _generate(self, key: str, spec: LandscapeSpec) -> Landscape:
         t = time.perf_counter()
@@ -109,9 +159,14 @@ class LandscapeStore:
         self.on_generate(time.perf_counter() - t)
         with self._lock:
             self._memo[key] = ls
-            while len(self._memo) > self._memo_size:
-                self._memo.popitem(last=False)
+            self._memo_bytes += ls.nbytes
+            while self._memo_bytes > self._memo_max:  # one larger than the bound is not kept
+                self._memo_bytes -= self._memo.popitem(last=False)[1].nbytes
         return ls
+
+    def memo_stats(self) -> dict:
+        with self._lock:
+            return {"landscapes": len(self._memo), "bytes": self._memo_bytes, "max_bytes": self._memo_max}
 
     def scenarios(self, ident: str) -> list[str]:
         return list(self.spec(ident).scenarios)
@@ -121,7 +176,8 @@ class LandscapeStore:
     def report(self, ident: str) -> bytes:
         """report.json, cached like grids and views (a replica that has it need not generate)."""
         key = cache_key("report", self._known(ident)[1], __version__)
-        data, _ = self.cache.get_or_create(key, lambda: report_json(self.landscape(ident)).encode())
+        data, _ = self.cache.get_or_create(
+            key, lambda: report_json(self.landscape(ident, self.render_timeout_s)).encode())
         return data
 
     def grid_key(self, ident: str, name: str, fmt: str) -> str:
@@ -134,7 +190,7 @@ class LandscapeStore:
         key = self.grid_key(ident, name, fmt)
 
         def make() -> bytes:
-            ls = self.landscape(ident)
+            ls = self.landscape(ident, self.render_timeout_s)
             if name not in layer_names(ls):
                 layer(ls, name)  # raises NotFoundError naming the layers
             if fmt == "prj":
@@ -203,10 +259,39 @@ class LandscapeStore:
 
     def close(self) -> None:
         self._renders.shutdown(wait=True)
+        self._generations.shutdown(wait=True, cancel_futures=True)
+        if self.specs is not None:
+            self.specs.close()
 
 
 def _is_key(ident: str) -> bool:
     return len(ident) == 24 and all(c in "0123456789abcdef" for c in ident)
+
+
+def spec_record(spec: LandscapeSpec, generator: str | None = __version__) -> bytes:
+    """What the spec store keeps of a spec: its canonical JSON (as spec_key hashes it) and the
+    generator version its id was made with. The same id always gives the same bytes."""
+    doc = {"generator": generator, "spec": spec.model_dump(mode="json")}
+    return json.dumps(doc, sort_keys=True, separators=(",", ":"), ensure_ascii=False).encode()
+
+
+def read_record(data: bytes) -> tuple[LandscapeSpec, str | None]:
+    """(spec, generator version or None) of a stored spec; a bare spec (the old caches') too."""
+    doc = json.loads(data)
+    if isinstance(doc, dict) and set(doc) == {"generator", "spec"}:
+        return parse_spec(doc["spec"]), doc["generator"]
+    return parse_spec(doc), None
+
+
+def _migrated(name: str, data: bytes) -> bytes:
+    """An old cache's entry as the spec store keeps it: a bare spec becomes a record, with the
+    current generator version if its id is the current hash of it (else unknown)."""
+    if not name.startswith("spec-"):
+        return data  # indicator tables: the same canonical bytes
+    spec, generator = read_record(data)
+    if generator is None and spec_key(spec) == name.removeprefix("spec-"):
+        generator = __version__
+    return spec_record(spec, generator)
 
 
 def regions() -> list[dict]:

@@ -201,3 +201,26 @@ def test_external_dem_must_be_finite_metres_in_epsg_3035(tmp_path):
     assert r.returncode == 0, r.stderr
     report = json.loads((tmp_path / "o" / "report.json").read_text())
     assert report["n"] == 5 and report["shape"] == [33, 33]
+
+
+def _spec_file(path: Path, scenarios: int, pad: int = 0) -> Path:
+    from engine.spec import preset_spec
+    base = preset_spec("MT00").model_dump(mode="json")
+    shares = list(base["scenarios"].values())
+    base["scenarios"] = {"baseline": shares[0], **{f"P{i}": shares[1] for i in range(scenarios - 1)}}
+    path.write_text(json.dumps(base) + " " * pad)
+    return path
+
+
+@pytest.mark.parametrize("scenarios, pad, extra, words", [
+    (17, 0, [], "error: scenarios: at most 16 scenarios (the baseline and 15 policy cases); got 17"),
+    (5, 0, ["--n", "11"], "error: scenarios: (2^n+1)^2 cells x scenarios must be at most 16810000: at n = 11 "
+                          "at most 4 scenarios (got 5)"),
+    (2, 70_000, [], "error: --spec: a landscape spec must be at most 65536 bytes of JSON (got 70"),
+])
+def test_generate_spec_is_held_to_the_services_limits(tmp_path, scenarios, pad, extra, words):
+    """The same limits as REST and SOAP (engine/spec.py), refused before any work or output."""
+    spec = _spec_file(tmp_path / "s.json", scenarios, pad)
+    r = run("generate", "--spec", str(spec), *extra, "--out", str(tmp_path / "out"))
+    assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()

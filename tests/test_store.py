@@ -23,8 +23,7 @@ class CountingStore(MemoryStore):
 
 
 def store_with(views: CountingStore, render_timeout_s: float) -> LandscapeStore:
-    return LandscapeStore(LayeredCache([views]), LayeredCache([MemoryStore(16 << 20)]),
-                          render_timeout_s=render_timeout_s)
+    return LandscapeStore(LayeredCache([views]), None, render_timeout_s=render_timeout_s)  # presets only
 
 
 def test_a_render_is_cached_once_and_then_hit():

@@ -59,14 +59,14 @@ def table(request: Request, ident: str) -> Table:
     base = builtin(request)
     if ident == BUILTIN:
         return base
-    found = store_of(request).specs.get(f"indicators-{ident}") if _is_key(ident) else None
+    found = store_of(request).kept(f"indicators-{ident}") if _is_key(ident) else None
     if found is None:
         raise NotFoundError(
             f"indicator table {ident[:64]!r}: no such table (POST one to /api/v1/indicators, "
             f"or use {BUILTIN!r})",
             "table",
         )
-    return Table.from_json(found[0]).merged(base)
+    return Table.from_json(found).merged(base)
 
 
 def _is_key(ident: str) -> bool:
@@ -188,7 +188,8 @@ async def post_indicators(request: Request) -> JSONResponse:
     body = await request.body()
     t = await run_in_threadpool(parse, body, request.headers.get("content-type", ""))
     ident = t.key()
-    store_of(request).specs.put(f"indicators-{ident}", t.to_json())
+    # a user's upload with an id, as a spec is: kept for good, before the id is handed out
+    await run_in_threadpool(store_of(request).keep, f"indicators-{ident}", t.to_json())
     href = f"/api/v1/indicators/{ident}"
     return JSONResponse(
         {

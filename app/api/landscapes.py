@@ -8,6 +8,7 @@ from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from engine.landuse import LAND_USES, SUB_LAND_USES
+from engine.spec import check_spec_bytes
 from engine.store import GRID_FORMATS, VIEW_FORMATS, regions
 
 from ..params import STYLES, split_suffix, view_request
@@ -41,6 +42,7 @@ def land_uses() -> dict:
                  "example": {"id": "0123456789abcdef01234567"}}}}})
 async def create_landscape(request: Request, spec: Annotated[dict[str, Any], Body(
         description="a landscape spec, as for `siat generate --spec`")]) -> JSONResponse:
+    check_spec_bytes(len(await request.body()), "body")  # the limits of every face (engine.spec)
     ident = await run_in_threadpool(store_of(request).create, spec)
     return JSONResponse({"id": ident, "href": f"/api/v1/landscapes/{ident}"}, status_code=201,
                         headers={"Location": f"/api/v1/landscapes/{ident}"})

@@ -13,10 +13,11 @@ async def healthz() -> dict:
     return {"status": "ok"}
 
 
-@router.get("/readyz", summary="Ready: EGL context up and the cache usable")
+@router.get("/readyz", summary="Ready: EGL context up, the cache usable, the spec store answering")
 def readyz(request: Request) -> JSONResponse:
     state = request.app.state
-    checks = {"warm": state.ready.is_set(), "render": _render_ok(), "cache": _cache_ok(state.store.cache)}
+    checks = {"warm": state.ready.is_set(), "render": _render_ok(), "cache": _cache_ok(state.store.cache),
+              "specs": _specs_ok(state.store.specs)}
     ok = all(checks.values())
     return JSONResponse({"status": "ready" if ok else "not ready", "checks": checks},
                         status_code=200 if ok else 503)
@@ -36,6 +37,16 @@ def _cache_ok(cache) -> bool:
         cache.put(probe, b"ok")
         found = cache.get(probe)
         return found is not None and found[0] == b"ok"
+    except Exception:
+        return False
+
+
+def _specs_ok(specs) -> bool:
+    """The spec store answers a read: without it no new landscape can be given an id."""
+    try:
+        if specs is not None:
+            specs.get("readyz-probe")
+        return True
     except Exception:
         return False
 

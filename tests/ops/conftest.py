@@ -13,7 +13,7 @@ import time
 import pytest
 
 import debian_root
-from ops_testing import REDIS_SERVER, Redis
+from ops_testing import REDIS_SERVER, ROOT, Redis
 
 #: (test, phase, seconds) of the slow tests, printed at the end of the run
 TIMINGS: list[tuple[str, str, float]] = []
@@ -56,3 +56,21 @@ def pytest_terminal_summary(terminalreporter):
         terminalreporter.section("ops timings")
         for test, phase, seconds in TIMINGS:
             terminalreporter.write_line(f"{test}: {phase}: {seconds:.1f} s")
+
+
+@pytest.fixture(scope="module")
+def postgres():
+    """A PostgreSQL server of our own (tests/specstore/specstore_testing.py), for the spec store."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "siat_specstore_testing", ROOT / "tests" / "specstore" / "specstore_testing.py")
+    testing = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(testing)
+    if testing.PG_BIN is None:
+        message = "PostgreSQL's server not found (apt-get install postgresql)"
+        if os.environ.get("CI") == "true":
+            pytest.fail(message)
+        pytest.skip(message)
+    server = testing.Postgres().start()
+    yield server
+    server.stop()

@@ -85,6 +85,8 @@ class App:
         self.cache_dir = cache_dir or tmp / f"cache-{self.port}"
         self.args = [*SIAT, "serve", "--port", str(self.port), "--workers", str(workers), *args]
         self.env = {**os.environ, "SIAT_CACHE_DIR": str(self.cache_dir), "SIAT_LOG_JSON": "true",
+                    # one spec store per test folder, as one per machine: its replicas share it
+                    "SIAT_SPEC_DB_URL": f"sqlite:///{tmp}/specs.sqlite3",
                     **{f"SIAT_{k.upper()}": str(v) for k, v in env.items()}}
         self.proc: subprocess.Popen | None = None
 

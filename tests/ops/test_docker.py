@@ -17,9 +17,6 @@ DOCKER = ROOT / "docker"
 BIN = Path(sys.executable).parent
 #: SIAT_* variables that are not Settings fields: `siat serve --workers` reads SIAT_WORKERS.
 CLI_ONLY = {"SIAT_WORKERS"}
-#: the durable spec store's URL (engine/specstore.py), named ahead of its setting: the service
-#: reads it once the store is wired into engine/store.py (issue 11, item 8)
-WIRED_LATER = {"SIAT_SPEC_DB_URL"}
 SETTINGS = {f"SIAT_{name.upper()}" for name in Settings.model_fields}
 
 
@@ -101,7 +98,7 @@ def test_compose_services_healthchecks_and_order():
 @pytest.mark.parametrize("service", ["api", "warm"])
 def test_compose_env_is_real_settings(service, monkeypatch):
     env = siat_env(compose()["services"][service])
-    assert set(env) - CLI_ONLY - WIRED_LATER <= SETTINGS, f"not settings: {set(env) - CLI_ONLY - SETTINGS}"
+    assert set(env) - CLI_ONLY <= SETTINGS, f"not settings: {set(env) - CLI_ONLY - SETTINGS}"
     for name in [k for k in os.environ if k.startswith("SIAT_")]:
         monkeypatch.delenv(name)
     for name, value in env.items():
@@ -115,6 +112,7 @@ def test_compose_env_is_real_settings(service, monkeypatch):
         pg = compose()["services"]["postgres"]["environment"]
         assert env["SIAT_SPEC_DB_URL"] == (f"postgresql://{pg['POSTGRES_USER']}:{resolved(pg['POSTGRES_PASSWORD'])}"
                                            f"@postgres:5432/{pg['POSTGRES_DB']}")
+        assert settings.spec_db_url == env["SIAT_SPEC_DB_URL"]  # read by the service as its setting
         assert "siat-specs:/var/lib/postgresql/data" in compose()["services"]["postgres"]["volumes"]
 
 

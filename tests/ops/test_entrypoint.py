@@ -15,7 +15,8 @@ ENTRYPOINT = str(ROOT / "docker" / "entrypoint.sh")
 
 def env(tmp: Path, **more) -> dict:
     return {**os.environ, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}",
-            "SIAT_CACHE_DIR": str(tmp / "cache"), "SIAT_LOG_JSON": "true", **more}
+            "SIAT_CACHE_DIR": str(tmp / "cache"), "SIAT_SPEC_DB_URL": f"sqlite:///{tmp}/specs.sqlite3",
+            "SIAT_LOG_JSON": "true", **more}
 
 
 def run(tmp, *args, **more):

@@ -16,9 +16,6 @@ K8S = ROOT / "deploy" / "k8s"
 SETTINGS = {f"SIAT_{name.upper()}" for name in Settings.model_fields}
 #: read by `siat serve` itself (its --workers)
 CLI_ONLY = {"SIAT_WORKERS"}
-#: the durable spec store's URL (engine/specstore.py), named here ahead of its setting: the
-#: service reads it once the store is wired into engine/store.py (issue 11, item 8)
-WIRED_LATER = {"SIAT_SPEC_DB_URL"}
 DOCKERFILE = (ROOT / "docker" / "Dockerfile").read_text()
 
 
@@ -138,7 +135,7 @@ def test_settings_are_the_services_and_point_at_the_services():
             env |= {e["name"]: e.get("value", "") for e in c.get("env", [])}
             assert all(r["configMapRef"]["name"] == "siat-config" for r in c.get("envFrom", []))
     named = {k for k in env if k.startswith("SIAT_")}
-    assert named - CLI_ONLY - WIRED_LATER <= SETTINGS, named - CLI_ONLY - WIRED_LATER - SETTINGS
+    assert named - CLI_ONLY <= SETTINGS, named - CLI_ONLY - SETTINGS
     s = Settings(**{k.removeprefix("SIAT_").lower(): v for k, v in config.items()})  # every value valid
     services = {d["metadata"]["name"]: d["spec"]["ports"][0]["port"] for _, d in documents()
                 if d["kind"] == "Service"}

@@ -132,6 +132,8 @@ def test_metrics_are_per_worker(tmp_path):
     ({"SIAT_PORT": "eighty"}, "error: SIAT_PORT: Input should be a valid integer"),
     ({"SIAT_RENDER_TIMEOUT_S": "0"}, "error: SIAT_RENDER_TIMEOUT_S: Input should be greater than 0"),
     ({"SIAT_WORKERS": "two"}, "Invalid value for '--workers' (env var: 'SIAT_WORKERS')"),
+    ({"SIAT_SPEC_DB_URL": "redis://x/0"}, "error: SIAT_SPEC_DB_URL: spec store URL 'redis://x/0': must be "
+                                          "sqlite:///<path>, postgresql://... or a file path"),
 ])
 def test_a_bad_setting_stops_serve_with_one_clear_error(tmp_path, env, words):
     r = subprocess.run([*SIAT, "serve"], cwd=ROOT, capture_output=True, text=True, timeout=60,

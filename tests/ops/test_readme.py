@@ -23,9 +23,7 @@ def test_every_variable_named_exists():
     compose = "".join((ROOT / "docker" / f).read_text() for f in ("compose.yaml", "compose.gpu.yaml"))
     known = {f"SIAT_{n.upper()}" for n in Settings.model_fields} | set(re.findall(r"\$\{(SIAT_[A-Z_]+)", compose))
     named = set(re.findall(r"\bSIAT_[A-Z_]+[A-Z]\b", OPS))
-    # SIAT_WORKERS: siat serve's own; SIAT_SPEC_DB_URL: the spec store's, named in compose and
-    # deploy/k8s ahead of its setting (issue 11, item 8)
-    assert named - known - {"SIAT_WORKERS", "SIAT_SPEC_DB_URL"} == set()
+    assert named - known - {"SIAT_WORKERS"} == set()  # SIAT_WORKERS: siat serve's own
     for path in re.findall(r"`((?:docker|deploy)/[\w./-]+)`", OPS):
         assert (ROOT / path).exists(), path
     # the Kubernetes table says what each manifest is

@@ -45,7 +45,7 @@ def test_a_view_rendered_by_one_replica_is_a_hit_on_the_other(replicas):
     grid = ca.get("/api/v1/landscapes/RO024/grids/CAP219-changes.asc")
     again = cb.get("/api/v1/landscapes/RO024/grids/CAP219-changes.asc")
     assert grid.headers["x-cache"] == "MISS" and again.headers["x-cache"] == "HIT" and again.text == grid.text
-    # a spec posted to one replica is known to the other (specs live in Redis too)
+    # a spec posted to one replica is known to the other (they share the spec store)
     spec = {"region": "X9", "n": 6, "elevation": {"lowland": 1},
             "scenarios": {"baseline": {"arable_land": 70, "forest": 30, "pastures": 0, "artificial_surfaces": 0,
                                        "permanent_crops": 0, "open_spaces": 0, "water_bodies": 0,
@@ -96,7 +96,7 @@ def test_redis_down_mid_load_then_back(replicas, redis):
     for s in (a, b):
         warnings = [line for line in s.lines() if line["level"] == "warning"]
         assert any(f"Redis cache at {redis.url} failed" in w["msg"] for w in warnings), s.log.read_text()[-2000:]
-        # once per Redis layer (views, specs), not once per request
+        # once per Redis layer (views; specs of the old cache, read for one release), not per request
         assert 1 <= sum("Redis cache at" in w["msg"] for w in warnings) <= 2
         assert metric(httpx.get(f"{s.url}/metrics").text, "siat_cache_errors_total") >= 1
 

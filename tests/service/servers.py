@@ -26,6 +26,7 @@ class Server:
         self.url = f"http://127.0.0.1:{self.port}"
         self.log = tmp / f"server-{self.port}.log"
         self.env = {**os.environ, "SIAT_CACHE_DIR": str(tmp / "cache"), "SIAT_LOG_JSON": "true",
+                    "SIAT_SPEC_DB_URL": f"sqlite:///{tmp}/specs.sqlite3",
                     **{f"SIAT_{k.upper()}": str(v) for k, v in env.items()}}
         self.proc = None
 

@@ -152,7 +152,7 @@ UTF16_DOCTYPE = envelope(f"<tns:ListRegions {TNS}/>").replace(
      .encode(), "width: 'abc' is not a valid value"),
     (envelope(f"<tns:GetView {TNS}><tns:landscape>DE14</tns:landscape><tns:width>64</tns:width>"
               "<tns:yaw>1</tns:yaw></tns:GetView>").encode(), "yaw: not expected here (elements go in the WSDL's order)"),
-    (envelope(f"<tns:CreateLandscape {TNS}><tns:spec>{'[' * 50000}{']' * 50000}</tns:spec></tns:CreateLandscape>")
+    (envelope(f"<tns:CreateLandscape {TNS}><tns:spec>{'[' * 20000}{']' * 20000}</tns:spec></tns:CreateLandscape>")
      .encode(), "spec: not a landscape spec: nested too deeply"),
 ])
 def test_anything_but_one_soap_11_operation_is_a_client_fault_in_plain_words(server, body, words):

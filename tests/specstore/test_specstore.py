@@ -77,8 +77,28 @@ def test_unusable_places_are_unavailable_not_tracebacks(tmp_path):
     (tmp_path / "file").write_text("")
     with pytest.raises(SpecStoreUnavailable, match="spec store .*file/specs.sqlite3"):
         SQLiteSpecStore(tmp_path / "file" / "specs.sqlite3")  # its folder is a file
-    with pytest.raises(SpecStoreUnavailable, match=r"spec store postgresql://siat:\*\*\*@127.0.0.1:9/x"):
-        PostgresSpecStore("postgresql://siat:pw@127.0.0.1:9/x", connect_timeout_s=1)  # nobody on port 9
+    nobody = PostgresSpecStore("postgresql://siat:pw@127.0.0.1:9/x", connect_timeout_s=1)  # nobody on port 9
+    for call in (lambda: nobody.get("a"), lambda: nobody.put("a", b"x")):
+        with pytest.raises(SpecStoreUnavailable, match=r"spec store postgresql://siat:\*\*\*@127.0.0.1:9/x"):
+            call()
+
+
+def test_a_postgres_store_made_before_its_server_is_up_works_once_it_is():
+    """A service may start before its database (Kubernetes has no start order): the store is
+    made, its calls are unavailable, then the first call that reaches the server creates the
+    table and works."""
+    from specstore_testing import Postgres
+    server = Postgres()  # initdb'd, not started
+    try:
+        store = PostgresSpecStore(server.url(), connect_timeout_s=1)
+        with pytest.raises(SpecStoreUnavailable):
+            store.get("a")
+        server.start()
+        store.put("a", b"x")
+        assert store.get("a") == b"x"
+        store.close()
+    finally:
+        server.stop()
 
 
 def test_concurrent_writer_processes(store_url, tmp_path):
