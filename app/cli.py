@@ -35,7 +35,8 @@ def load_spec(region: str | None, spec_file: Path | None, seed: int | None, n: i
     try:
         with spec_file.open("rb") as f:
             raw = f.read(MAX_SPEC_BYTES + 1)  # not more than the limit, whatever the file holds
-        check_spec_bytes(max(len(raw), spec_file.stat().st_size if len(raw) > MAX_SPEC_BYTES else 0), "--spec")
+        size = spec_file.stat().st_size if len(raw) > MAX_SPEC_BYTES else 0  # a FIFO's is 0
+        check_spec_bytes(max(len(raw), size), "--spec")
         data = json.loads(raw.decode("utf-8"))
     except FileNotFoundError:
         raise SpecError(("--spec", f"{spec_file}: no such file")) from None

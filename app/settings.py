@@ -32,10 +32,11 @@ class Settings(BaseSettings):
     soap_max_body_bytes: int = Field(2 << 20, ge=1024, description="largest SOAP request body")
     soap_faults_http_200: bool = Field(False, description="send SOAP faults with HTTP 200: Flash Player in a "
                                                           "browser hands Flex no body of another status")
-    render_timeout_s: float = Field(30.0, gt=0, description="a view, grid or report not made by then (generating, "
-                                                            "rendering) gets 503 + Retry-After")
-    header_timeout_s: float = Field(30.0, gt=0, description="a request head not complete this long after the "
-                                                            "connection (or the previous answer): 408, closed")
+    render_timeout_s: float = Field(30.0, gt=0, description="a view, grid or report not made by then "
+                                                            "(generating, rendering) gets 503 + Retry-After")
+    header_timeout_s: float = Field(30.0, gt=0, description="a request head not complete this long after "
+                                                            "the connection (or the previous answer): 408, "
+                                                            "closed")
     body_timeout_s: float = Field(30.0, gt=0, description="a request body not complete this long after its "
                                                           "head: 408, closed")
     warm: bool = Field(True, description="compile the kernels and start EGL before the first request")

@@ -355,7 +355,8 @@ def _interval(key: str, iv: Interval | None) -> dict[str, Any]:
 def check_spec_bytes(size: int, field: str) -> None:
     """TooLarge (a 413) for a spec's JSON over MAX_SPEC_BYTES; field: what the face calls it."""
     if size > MAX_SPEC_BYTES:
-        raise TooLarge((field, f"a landscape spec must be at most {MAX_SPEC_BYTES} bytes of JSON (got {size})"))
+        raise TooLarge((field, f"a landscape spec must be at most {MAX_SPEC_BYTES} bytes of JSON "
+                               f"(got {size})"))
 
 
 def parse_spec(data: Any) -> LandscapeSpec:

@@ -92,7 +92,8 @@ def test_ids_of_the_old_caches_are_copied_into_the_store_on_first_use(tmp_path):
     shutil.rmtree(tmp_path / "cache")  # the old cache gone: the ids stay
     again = store_on(tmp_path / "s.sqlite3")
     try:
-        assert again.spec(ident) == legacy_spec and again.create(spec(7)) == ident  # stored as create stores it
+        assert again.spec(ident) == legacy_spec
+        assert again.create(spec(7)) == ident  # stored as create stores it: no conflict
         assert again.kept(f"indicators-{table.key()}") == table.to_json()
     finally:
         again.close()

@@ -42,7 +42,8 @@ def test_the_issues_84_kb_400_scenario_post_is_refused_at_once_naming_the_body(c
 
 
 @pytest.mark.parametrize("scenarios, n, status, rule", [
-    (MAX_SCENARIOS + 1, 6, 422, f"at most {MAX_SCENARIOS} scenarios (the baseline and 15 policy cases); got 17"),
+    (MAX_SCENARIOS + 1, 6, 422,
+     f"at most {MAX_SCENARIOS} scenarios (the baseline and 15 policy cases); got 17"),
     (5, 11, 422, f"(2^n+1)^2 cells x scenarios must be at most {MAX_CELL_SCENARIOS}: at n = 11 at most 4 "
                  "scenarios (got 5)"),
 ])

@@ -123,9 +123,10 @@ def test_an_answer_that_takes_longer_than_the_timeouts_is_not_cut(slow_server):
     """The deadlines are the client's: once the request has arrived, the answer may take its
     time (a generation, a render: they have SIAT_RENDER_TIMEOUT_S)."""
     spec = {"region": "SLOW", "n": 10, "seed": 11, "elevation": {"hills": 1},
-            "scenarios": {"baseline": {"arable_land": 60, "forest": 40, "pastures": 0, "artificial_surfaces": 0,
-                                       "permanent_crops": 0, "open_spaces": 0, "water_bodies": 0,
-                                       "semi_natural_vegetation": 0, "shrubs_herbaceous": 0}}}
+            "scenarios": {"baseline": {"arable_land": 60, "forest": 40, "pastures": 0,
+                                       "artificial_surfaces": 0, "permanent_crops": 0, "open_spaces": 0,
+                                       "water_bodies": 0, "semi_natural_vegetation": 0,
+                                       "shrubs_herbaceous": 0}}}
     ident = httpx.post(f"{slow_server.url}/api/v1/landscapes", json=spec, timeout=10).json()["id"]
     # generating 1025 x 1025 cells and writing 7 MB of ESRI ASCII: longer than 2 s on 2 cores
     r = httpx.get(f"{slow_server.url}/api/v1/landscapes/{ident}/grids/dem.asc", timeout=60)
