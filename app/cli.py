@@ -137,6 +137,8 @@ def render(
     highlight: bool = typer.Option(False, "--highlight", help="changed cells in dark blue"),
     legend: bool = typer.Option(False, "--legend", help="a legend of the land uses in view"),
     background: Optional[str] = typer.Option(None, "--background", help="sky colour, hex: #87ceeb"),
+    antialias: bool = typer.Option(True, "--antialias/--no-antialias",
+                                   help="smooth edges (default); raw pixels without"),
 ):
     """Render a perspective view of a landscape to a JPEG or PNG file."""
     from app.params import IMAGE_SUFFIXES, view_params
@@ -151,7 +153,7 @@ def render(
     params = view_params({"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov,
                           "roll": roll, "width": width, "height": height, "datetime": datetime,
                           "quality": quality, "poi": poi, "highlight": highlight, "legend": legend,
-                          "background": background, "format": IMAGE_SUFFIXES[suffix]})
+                          "background": background, "antialias": antialias, "format": IMAGE_SUFFIXES[suffix]})
     sp = load_spec(region, spec, seed, n)
     if scenario not in sp.scenarios:
         from engine.errors import NotFoundError

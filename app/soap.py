@@ -61,13 +61,14 @@ def make_service(store, settings):
 
     class SiatLandscapes(ServiceBase):
         @rpc(Unicode(min_occurs=1, nillable=False), Unicode, Unicode, Double, Double, Double, Double, Double,
-             Integer, Integer, Integer, Boolean, Boolean, Unicode, _returns=ByteArray)
+             Integer, Integer, Integer, Boolean, Boolean, Unicode, Boolean, _returns=ByteArray)
         def GetView(ctx, landscape, scenario, style, yaw, pitch, distance, aov, roll, width, height, quality,
-                    highlight, legend, datetime):
+                    highlight, legend, datetime, antialias):
             """A perspective view as JPEG (base64Binary). Camera as REST /views (deegree3 WPVS)."""
             given = {"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov,
                      "roll": roll, "width": width, "height": height, "quality": quality,
-                     "highlight": highlight, "legend": legend, "datetime": datetime, "format": "jpeg"}
+                     "highlight": highlight, "legend": legend, "datetime": datetime, "antialias": antialias,
+                     "format": "jpeg"}
             try:
                 params = view_params(given, settings.max_size)
                 data, _, _ = store.view(landscape, scenario or "baseline", params)

@@ -98,7 +98,9 @@ async def get_view(request: Request, ident: str, name: str,
                    quality: int | None = Query(None, description="JPEG quality 1..100"),
                    highlight: bool = False, legend: bool = False,
                    poi: str | None = Query(None, description="x,y[,z] in landscape-local metres"),
-                   background: str | None = Query(None, description="sky colour, hex RRGGBB")) -> Response:
+                   background: str | None = Query(None, description="sky colour, hex RRGGBB"),
+                   antialias: bool = Query(True, description="smooth edges; false: raw pixels, each "
+                                                             "one surface's colour")) -> Response:
     # the declared parameters document and type-check the query (a test holds them to
     # app.params.VIEW_QUERY); view_request reads it, as app.api.front does for hits
     scenario, params = view_request(name, request.query_params, request.app.state.settings.max_size)

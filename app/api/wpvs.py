@@ -4,7 +4,8 @@ Keys are case-insensitive. GetView takes deegree3's parameters: POI (x,y,z), YAW
 DISTANCE, AOV, ROLL, WIDTH, HEIGHT, OUTPUTFORMAT (image/jpeg | image/png), DATASETS
 (``<landscape>`` or ``<landscape>:<scenario>``, first one drawn), STYLES (realistic |
 schematic), QUALITY (0..1 as deegree3, or 1..100), BACKGROUNDCOLOR (0xRRGGBB or #RRGGBB),
-DATETIME (ISO 8601). CRS=EPSG:3035 gives POI in ETRS89-LAEA; without CRS (or CRS=local) POI
+DATETIME (ISO 8601), and ANTIALIAS (true, the default, or false: raw pixels; this service's
+own key). CRS=EPSG:3035 gives POI in ETRS89-LAEA; without CRS (or CRS=local) POI
 is landscape-local metres, as in the REST API. Unlike deegree3, the camera keys are optional
 (they take the REST defaults). Errors are OGC ExceptionReports (HTTP 400 / 404 / 503).
 """
@@ -33,7 +34,7 @@ XLINK = "http://www.w3.org/1999/xlink"
 VIEW_KVP = {"POI": "poi", "YAW": "yaw", "PITCH": "pitch", "DISTANCE": "distance", "AOV": "aov",
             "ROLL": "roll", "WIDTH": "width", "HEIGHT": "height", "QUALITY": "quality",
             "BACKGROUNDCOLOR": "background", "DATETIME": "datetime", "STYLES": "style",
-            "OUTPUTFORMAT": "format"}
+            "OUTPUTFORMAT": "format", "ANTIALIAS": "antialias"}
 ET.register_namespace("ows", OWS)
 ET.register_namespace("wpvs", WPVS)
 ET.register_namespace("xlink", XLINK)
@@ -143,6 +144,8 @@ def get_view(request: Request, kvp: dict) -> Response:
         given["datetime"] = kvp["DATETIME"]
     if kvp.get("POI"):
         given["poi"] = _poi(request, ident, kvp)
+    if kvp.get("ANTIALIAS"):
+        given["antialias"] = kvp["ANTIALIAS"]
     params = view_params(given, request.app.state.settings.max_size)
     key = store_of(request).view_key(ident, scenario, params)
     early = not_modified(request, key)

@@ -31,6 +31,8 @@ Conventions (deegree3 WPVS ``GetView``; the OGC WTS 0.3.2 draft differs where no
   northward view from behind and flattens the relief).
 * ``background``: a hex colour replacing the sky (and what haze fades to); default the style's
   sky (blue in the realistic style, bare paper in the schematic one).
+* ``antialias``: edges smoothed (default); false gives raw pixels, each the colour of the one
+  surface drawn there (for clients that classify pixels by colour).
 """
 from __future__ import annotations
 
@@ -81,6 +83,7 @@ class ViewParams(BaseModel):
     quality: int = Field(88, ge=1, le=100, description="JPEG quality")
     highlight: bool = False
     legend: bool = False
+    antialias: bool = Field(True, description="smooth edges; false: every pixel one surface's colour")
 
     @field_validator("poi", mode="before")
     @classmethod

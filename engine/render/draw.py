@@ -1,5 +1,6 @@
 """Drawing shared by both styles, on the render thread: trees and buildings (meshes near,
-sprites far), the terrain's shader variants, and reading the pixels back."""
+sprites far), the terrain's shader variants, the anti-aliasing pass, and reading the pixels
+back."""
 from __future__ import annotations
 
 import moderngl
@@ -40,6 +41,29 @@ def draw_objects(stage: Stage, staged: StagedScene, plan: DrawPlan, style: str) 
 
 def variant_defines(variant: int) -> tuple[str, ...]:
     return tuple(d for bit, d in VARIANT_DEFINES.items() if variant & bit)
+
+
+def smooth_target(ctx, width: int, height: int) -> dict:
+    """The anti-aliasing pass's target (added to each style's framebuffer set)."""
+    smooth = ctx.texture((width, height), 4)
+    return {"smooth": smooth, "smoothed": ctx.framebuffer([smooth])}
+
+
+def antialias(stage: Stage, frame: dict, source) -> object:
+    """The finished image ``source`` (a texture of the frame's size) anti-aliased into the
+    frame's ``smoothed`` framebuffer (antialias.frag.glsl), which it returns. One full-screen
+    pass: its cost is flat per pixel, whatever the scene holds."""
+    ctx = stage.ctx
+    source.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    source.repeat_x = source.repeat_y = False
+    target = frame["smoothed"]
+    target.use()
+    ctx.enable_only(moderngl.NOTHING)
+    ctx.scissor = None
+    source.use(3)
+    prog = stage.program("sky.vert.glsl", "antialias.frag.glsl")
+    stage.sky_vao(prog).render(moderngl.TRIANGLES, vertices=3)
+    return target
 
 
 def read_rgba(fbo, width: int, height: int) -> np.ndarray:

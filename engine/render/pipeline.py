@@ -129,7 +129,8 @@ def _render_rgba(landscape, scenario: str,
     block = view_block(cam, light, scene.data, highlight=params.highlight, background=background,
                        visibility=style.visibility)
     view = View(scene=scene, plan=plan_view(scene, cam, style), block=block,
-                surface=scene.surface(light.sun), width=cam.width, height=cam.height, background=background)
+                surface=scene.surface(light.sun), width=cam.width, height=cam.height, background=background,
+                antialias=params.antialias)
     legend = _legend(scene.data, cam, params.highlight, style.legend_rgb) if params.legend else []
     draw = passes(params.style)
 

@@ -75,6 +75,7 @@ class View:
     width: int
     height: int
     background: tuple | None              # linear RGB replacing the sky, or the style's own
+    antialias: bool = True                # the anti-aliasing pass over the finished image
 
 
 #: Pixels the drawn geometry may reach beyond its boxes' projection: thinned sprites are drawn

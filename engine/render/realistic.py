@@ -4,14 +4,15 @@ thread (its plan, haze and swatches: engine.render.styles.REALISTIC).
 Order matters on a CPU rasteriser: near instance meshes first (they hide the most), then the
 far sprites (cheap, and under a forest canopy the costly terrain shading is then skipped), then
 the terrain chunks near to far, the apron of country around the landscape, and the sky last,
-only where nothing was drawn (it sits on the far plane), so its pixels are shaded once.
+only where nothing was drawn (it sits on the far plane), so its pixels are shaded once. Then,
+unless the view asks for raw pixels, the anti-aliasing pass (draw.antialias).
 """
 from __future__ import annotations
 
 import moderngl
 import numpy as np
 
-from .draw import draw_objects, read_rgba, variant_defines
+from .draw import antialias, draw_objects, read_rgba, smooth_target, variant_defines
 from .gpu import Stage
 from .plan import View
 
@@ -20,7 +21,8 @@ def _frame(width: int, height: int):
     def make(ctx):
         colour = ctx.texture((width, height), 4)     # reads back faster than a renderbuffer
         depth = ctx.depth_renderbuffer((width, height))
-        return {"fbo": ctx.framebuffer([colour], depth), "colour": colour, "depth": depth}
+        return {"fbo": ctx.framebuffer([colour], depth), "colour": colour, "depth": depth,
+                **smooth_target(ctx, width, height)}
     return make
 
 
@@ -54,4 +56,6 @@ def render(stage: Stage, view: View) -> np.ndarray:
     sky = stage.program("realistic_sky.vert.glsl", "realistic_sky.frag.glsl")
     stage.sky_vao(sky).render(moderngl.TRIANGLES, vertices=3)
 
+    if view.antialias:
+        fbo = antialias(stage, frame, frame["colour"])
     return read_rgba(fbo, view.width, view.height)

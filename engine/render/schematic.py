@@ -7,14 +7,17 @@ into a second, per pixel the object id (land use, tree, building part), a coarse
 log depth. The second, a full-screen pass (cut to the rectangle that holds what was drawn),
 blends ink onto the colours where the id changes (land-use borders, tree and house
 silhouettes), where the depth jumps (ridges in front of valleys) and where the surface turns
-sharply (roof against wall).
+sharply (roof against wall). The ink is decided per pixel from exact ids, normals and depths;
+anti-aliasing comes after it, a pass over the finished image (draw.antialias) that smooths the
+colours' edges and the ink's alike (a multisample buffer would have to resolve the ids, which
+cannot be averaged).
 """
 from __future__ import annotations
 
 import moderngl
 import numpy as np
 
-from .draw import draw_objects, read_rgba
+from .draw import antialias, draw_objects, read_rgba, smooth_target
 from .gpu import Stage
 from .plan import View
 
@@ -33,7 +36,7 @@ def _frame(width: int, height: int):
                 "depth": depth, "post": ctx.framebuffer([colour]),   # ink blended onto the colours
                 # to clear each attachment to its own value: the sky is bare paper
                 "paper": ctx.framebuffer([colour]), "far": ctx.framebuffer([aux]),
-                "near": ctx.framebuffer([], depth)}
+                "near": ctx.framebuffer([], depth), **smooth_target(ctx, width, height)}
     return make
 
 
@@ -77,4 +80,5 @@ def render(stage: Stage, view: View) -> np.ndarray:
         stage.sky_vao(post).render(moderngl.TRIANGLES, vertices=3)
         ctx.scissor = None
         ctx.disable(moderngl.BLEND)
-    return read_rgba(frame["post"], view.width, view.height)
+    fbo = antialias(stage, frame, frame["colour"]) if view.antialias else frame["post"]
+    return read_rgba(fbo, view.width, view.height)

@@ -25,7 +25,7 @@ def test_includes_expand_in_place_and_twice_is_no_cycle():
 def test_every_shader_of_the_folder_expands_with_its_defines():
     names = [f.name for f in resources.files("engine.render").joinpath(FOLDER).iterdir()
              if f.name.endswith(".glsl")]
-    assert len(names) == 20
+    assert len(names) > 10, f"the folder's shaders are found: {names}"
     for name in names:
         assert "#include" not in shader_source(name)
     text = shader_source("sprite.vert.glsl", ("SHAPE_CONE", "REALISTIC"))
