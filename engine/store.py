@@ -149,14 +149,17 @@ class LandscapeStore:
         return data, key, hit
 
     def view_key(self, ident: str, scenario: str, params) -> str:
-        from .render import RENDERER_VERSION
+        """Everything that decides a view's bytes: the landscape, scenario and parameters, the
+        code's versions and the renderer it runs on (a GPU replica and an llvmpipe one sharing
+        Redis draw different bytes, so they must not share keys or ETags)."""
+        from .render import RENDERER_VERSION, renderer_identity
         spec, key = self._known(ident)
         if scenario not in spec.scenarios:
             raise NotFoundError(f"scenario {scenario!r}: {ident} has {', '.join(spec.scenarios)}", "scenario")
         decides = params.model_dump(mode="json")
         if params.format != "jpeg":
             decides.pop("quality")  # JPEG's alone: a PNG is the same bytes at any quality
-        return cache_key("view", key, scenario, decides, __version__, RENDERER_VERSION)
+        return cache_key("view", key, scenario, decides, __version__, RENDERER_VERSION, renderer_identity())
 
     def is_known(self, ident: str) -> bool:
         """Whether ``ident`` resolves without I/O (seen before in this process)."""

@@ -1,6 +1,11 @@
 """LandscapeStore's view path: each render is written to the cache once, also when the request
 that asked for it gave up waiting (Busy), so the retry is a hit."""
+import json
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -8,6 +13,8 @@ from engine.cache import LayeredCache, MemoryStore
 from engine.errors import Busy
 from engine.render import ViewParams
 from engine.store import LandscapeStore
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 class CountingStore(MemoryStore):
@@ -59,3 +66,37 @@ def test_a_render_outlasting_its_request_still_lands_in_the_cache():
         assert hit
     finally:
         store.close()
+
+
+#: One replica: a store on the shared disk cache asks for a view; prints its key, hit, renderer.
+REPLICA = """
+import json, sys
+from engine.cache import DiskStore, LayeredCache, MemoryStore
+from engine.render import ViewParams, renderer_identity
+from engine.store import LandscapeStore
+store = LandscapeStore(LayeredCache([DiskStore(sys.argv[1], 64 << 20)]), LayeredCache([MemoryStore(1 << 20)]))
+_, key, hit = store.view("MT00", "CAP209", ViewParams(width=96, height=72, yaw=15))
+store.close()
+print(json.dumps({"key": key, "hit": hit, "renderer": renderer_identity()}))
+"""
+
+
+def test_replicas_on_different_renderers_never_share_a_view_key(tmp_path):
+    """Replicas sharing a cache (here its disk layer, as they share Redis) on different
+    renderers each render their own bytes under their own key and ETag; one on the same
+    renderer finds the first one's. llvmpipe with 128-bit vectors is another renderer than
+    with 256 (its GL_RENDERER says so), as a GPU is; it gets a shader cache of its own, as on
+    another machine (Mesa 22.3 keys its cache by the CPU, not by LP_NATIVE_VECTOR_WIDTH, and
+    code compiled for 256 bits crashes a 128-bit process)."""
+    def replica(**env):
+        out = subprocess.run([sys.executable, "-c", REPLICA, str(tmp_path / "shared")], cwd=ROOT,
+                             env={**os.environ, **env}, capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        return json.loads(out.stdout)
+
+    first = replica(LP_NATIVE_VECTOR_WIDTH="256")
+    other = replica(LP_NATIVE_VECTOR_WIDTH="128", MESA_SHADER_CACHE_DIR=str(tmp_path / "mesa-128"))
+    same = replica(LP_NATIVE_VECTOR_WIDTH="256")
+    assert first["renderer"] != other["renderer"] and "128 bits" in other["renderer"]
+    assert not first["hit"] and not other["hit"] and other["key"] != first["key"]
+    assert same["hit"] and same["key"] == first["key"]

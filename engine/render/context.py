@@ -87,7 +87,8 @@ class RenderThread:
     def _main(self) -> None:
         try:
             ctx = create_context()
-            self.info = dict(renderer=ctx.info["GL_RENDERER"], version=ctx.info["GL_VERSION"])
+            self.info = dict(vendor=ctx.info["GL_VENDOR"], renderer=ctx.info["GL_RENDERER"],
+                             version=ctx.info["GL_VERSION"])
         except Exception as e:  # noqa: BLE001 - any failure here means: no OpenGL on this machine
             self._failure = f"OpenGL (EGL) could not start: {e}; {PACKAGES_HINT}"
             with self._lock:
@@ -131,5 +132,15 @@ def stop() -> None:
 
 
 def info() -> dict[str, Any]:
-    """GL renderer and version of the running context (empty before start())."""
+    """GL vendor, renderer and version of the running context (empty before start())."""
     return dict(_RENDER_THREAD.info)
+
+
+def identity() -> str:
+    """What decides a view's bytes besides its input and this code: the OpenGL implementation
+    and device as GL names them (llvmpipe with its LLVM and vector width, or a GPU and its
+    driver), for the cache keys, so that replicas on different renderers never share a key.
+    Starts the context (RenderUnavailable without EGL)."""
+    _RENDER_THREAD.start()
+    found = _RENDER_THREAD.info
+    return f"{found['vendor']}; {found['renderer']}; {found['version']}"
