@@ -1,12 +1,21 @@
 """The path of a view: the scene is built once, off the render thread, which only uploads and
-draws; the bytes are those of a view rendered alone."""
+draws; the bytes are those of a view rendered alone, and of the same view in another process."""
+import hashlib
+import json
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 from render_landscapes import make_landscape
 
+from engine.landscape import generate
 from engine.render import ViewParams, render_view
 from engine.render import scene as scene_module
 from engine.render.scene import SceneCache
+from engine.spec import preset_spec
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_concurrent_views_of_a_new_scene_build_it_once():
@@ -61,3 +70,33 @@ def test_views_rendered_side_by_side_are_the_bytes_of_views_rendered_alone():
     for t in threads:
         t.join()
     assert together == [render_view(*v) for v in views]
+
+
+#: Renders views and prints their SHA-256s: run in fresh processes by the test below.
+DIGESTS = """
+import hashlib, json, sys
+from engine.landscape import generate
+from engine.render import ViewParams, render_view
+from engine.spec import preset_spec
+landscape = generate(preset_spec("DE14", n=7))
+views = [ViewParams(**v) for v in json.loads(sys.argv[1])]
+print(json.dumps([hashlib.sha256(render_view(landscape, "CAP209", v)).hexdigest() for v in views]))
+"""
+
+
+def test_the_same_view_is_the_same_bytes_in_any_process():
+    """Fresh processes (their own EGL context, shaders, scenes and numba kernels) render the
+    bytes this one does, in both styles, with and without anti-aliasing, JPEG and PNG."""
+    views = [dict(style=style, antialias=aa, format=fmt, width=240, height=180, yaw=yaw,
+                  datetime="2025-09-01T17:30:00", highlight=True)
+             for style in ("realistic", "schematic") for aa in (True, False) for fmt, yaw in (("jpeg", 40), ("png", 250))]
+    arg = json.dumps(views)
+    procs = [subprocess.Popen([sys.executable, "-c", DIGESTS, arg], cwd=ROOT, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    landscape = generate(preset_spec("DE14", n=7))
+    here = [hashlib.sha256(render_view(landscape, "CAP209", ViewParams(**v))).hexdigest() for v in views]
+    for proc in procs:
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+        assert json.loads(out) == here
+    assert len(set(here)) == len(here), "eight different views"

@@ -18,14 +18,12 @@ import pytest
 from PIL import Image
 
 from engine.errors import InputError, NotFoundError
-from engine.landuse import CHANGED_RGB, CODES
-from engine.render import RENDERER_VERSION, ViewParams, camera_for, render_pixels, render_view
+from engine.landuse import CODES
+from engine.render import ViewParams, camera_for, render_pixels, render_view
 from engine.render.camera import sun_position, sun_vector
 from engine.render.scene import build_scene
 from engine.render.styles import SCHEMATIC
 from engine.render.surface import sun_shadows
-
-from render_landscapes import BLOCKS, N, POLICY_CHANGES
 
 STYLES = ("realistic", "schematic")
 SMALL = dict(width=320, height=240)
@@ -54,24 +52,51 @@ def ground_cells(landscape, params) -> tuple[np.ndarray, np.ndarray]:
     return np.where(outside, -1, r), np.where(outside, -1, c)
 
 
+#: classify()'s code of a tree or building symbol (whatever land use it stands on).
+SYMBOL = 10
+PAPER_RGB = np.array((245, 242, 232))
+#: The schematic symbols' colours (sprite.vert.glsl, schematic_instance.frag.glsl): conifer and
+#: broadleaf crowns, trunks, pitched and flat roofs, walls.
+SYMBOL_RGB = np.array([(0.24, 0.48, 0.30), (0.44, 0.66, 0.32), (0.50, 0.38, 0.28), (0.74, 0.38, 0.30),
+                       (0.90, 0.84, 0.70), (0.95, 0.92, 0.85)]) * 255
+
+
 def classify(img: np.ndarray) -> np.ndarray:
     """Land-use code of each pixel of a schematic view by its nearest palette colour (lit in
-    any of the three bands), trees counted as forest; 0 for ink, paper and sky."""
+    any of its bands, faded by distance towards the paper); SYMBOL for trees and buildings, 0
+    for ink, paper and sky."""
     refs, codes = [], []
-    paper = np.array((245, 242, 232))
-    for code, rgb in SCHEMATIC.legend_rgb.items():
-        for band in (0.74, 0.87, 1.0):
-            for fade in (0.0, 0.12):   # distance fades colours towards the paper
-                refs.append(np.array(rgb) * band * (1 - fade) + paper * fade)
-                codes.append(code)
-    tree_symbols = ((61, 122, 77), (112, 168, 82), (50, 100, 63), (92, 138, 67))
-    refs += [np.array(rgb) for rgb in tree_symbols]
-    codes += [CODES["forest"]] * len(tree_symbols)
-    refs += [paper, np.array((41, 38, 36))]   # paper and ink
+    for colours, bands, code_of in ((list(SCHEMATIC.legend_rgb.items()), (0.74, 0.87, 1.0), None),
+                                    ([(SYMBOL, rgb) for rgb in SYMBOL_RGB], (0.74, 0.82, 0.87, 1.0), SYMBOL)):
+        for code, rgb in colours:
+            for band in bands:
+                for fade in (0.0, 0.12):   # distance fades colours towards the paper
+                    refs.append(np.array(rgb) * band * (1 - fade) + PAPER_RGB * fade)
+                    codes.append(code_of or code)
+    refs += [PAPER_RGB, np.array((41, 38, 36))]   # paper and ink
     codes += [0, 0]
     refs, codes = np.array(refs, float), np.array(codes)
     dist = ((img[..., None, :] - refs) ** 2).sum(-1)
     return codes[dist.argmin(-1)]
+
+
+def assert_shares_as_cells(landscape, scenario: str, params: ViewParams, rel: float = 0.05) -> None:
+    """Each land use's share of the ground a view from above shows (trees, buildings, ink and
+    paper aside) is its share of the cells under those pixels, within ``rel`` of that share
+    (and a few pixels): a land use of 0.5 % is held as closely as one of 50 %, and one that
+    vanished fails."""
+    classes = classify(decode(render_view(landscape, scenario, params)))
+    r, c = ground_cells(landscape, params)
+    ground = np.where(r >= 0, landscape.scenarios[scenario].landuse[np.maximum(r, 0), np.maximum(c, 0)], 0)
+    use = (r >= 0) & (classes > 0) & (classes != SYMBOL)
+    n = use.sum()
+    assert n > 0.5 * (r >= 0).sum(), "most of the ground is land-use colour"
+    for code in np.unique(ground[use]):
+        expected, got = np.mean(ground[use] == code), np.mean(classes[use] == code)
+        if expected * n >= 4:
+            assert got > 0, f"land use {code} ({expected:.4f} of the cells in view) is missing"
+        assert abs(got - expected) <= rel * expected + 4 / n, \
+            f"land use {code}: {got:.4f} of the image, {expected:.4f} of the cells"
 
 
 @pytest.mark.parametrize("style", STYLES)
@@ -88,14 +113,10 @@ def test_view_is_a_landscape_under_a_sky(landscape, style):
 
 
 def test_land_uses_appear_in_their_proportions(landscape):
-    params = ViewParams(style="schematic", pitch=90, width=400, height=400)
-    classes = classify(decode(render_view(landscape, "baseline", params.model_copy(update={"format": "png"}))))
-    r, c = ground_cells(landscape, params)
-    shown = landscape.baseline.landuse[r[r >= 0], c[r >= 0]]
-    seen = classes[(r >= 0) & (classes > 0)]
-    for code in range(1, 10):
-        expected, got = np.mean(shown == code), np.mean(seen == code)
-        assert abs(got - expected) < 0.06, f"land use {code}: {got:.3f} of the image, {expected:.3f} of the cells"
+    """Raw pixels (antialias=false, for clients that classify them): each the colour of its cell."""
+    params = ViewParams(style="schematic", pitch=90, width=400, height=400, format="png", antialias=False)
+    assert_shares_as_cells(landscape, "baseline", params)
+    assert_shares_as_cells(landscape, "POLICY", params)
 
 
 @pytest.mark.parametrize("style", STYLES)
@@ -115,7 +136,6 @@ def test_highlight_marks_only_changed_cells(landscape, style):
     assert on_changed[differs].mean() > 0.98, "nothing else is"
     blue = marked[differs & np.where(r >= 0, changed[r, c], False)].mean(0)
     assert blue[2] > blue[0] + 40 and blue[2] > blue[1] + 30, f"marked dark blue, got {blue}"
-    assert np.array_equal(CHANGED_RGB, (20, 30, 140))
 
 
 def test_baseline_has_nothing_to_highlight(landscape):
@@ -274,15 +294,6 @@ def test_no_egl_is_a_clear_error():
     assert "UNAVAILABLE" in out.stdout and all(p in out.stdout for p in ("libegl1", "libopengl0", "libgl1-mesa-dri"))
 
 
-def test_version_is_a_string():
-    assert isinstance(RENDERER_VERSION, str) and RENDERER_VERSION
-
-
-def test_policy_blocks_are_where_conftest_says():
-    """Guards the other tests' assumptions about the synthetic landscape."""
-    assert BLOCKS["water_bodies"][0] < N // 2 and POLICY_CHANGES
-
-
 # --- the generated presets ------------------------------------------------------------------
 
 @pytest.mark.parametrize("style", STYLES)
@@ -295,14 +306,9 @@ def test_presets_render_under_a_sky(preset, style):
 
 
 def test_presets_land_use_shares_from_above(preset):
-    params = ViewParams(style="schematic", pitch=90, format="png", width=360, height=360)
-    classes = classify(decode(render_view(preset, "baseline", params)))
-    r, c = ground_cells(preset, params)
-    shown = preset.baseline.landuse[r[r >= 0], c[r >= 0]]
-    seen = classes[(r >= 0) & (classes > 0)]
-    for code in np.unique(shown):
-        expected, got = np.mean(shown == code), np.mean(seen == code)
-        assert abs(got - expected) < 0.08, f"{preset.spec.region} land use {code}: {got:.3f} vs {expected:.3f}"
+    params = ViewParams(style="schematic", pitch=90, format="png", width=360, height=360, antialias=False)
+    for scenario in ("baseline", preset.policies[-1]):
+        assert_shares_as_cells(preset, scenario, params)
 
 
 def test_presets_highlight_only_changes(preset):

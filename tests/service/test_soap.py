@@ -5,7 +5,10 @@ import httpx
 import pytest
 import zeep
 from PIL import Image
+from landscapes import preset_landscape
 from zeep.exceptions import Fault
+
+from engine.render import ViewParams, render_view
 
 SOAP_ENV = "http://schemas.xmlsoap.org/soap/envelope/"
 
@@ -37,6 +40,21 @@ def test_get_view_returns_jpeg(soap):
                                 width=400, height=300, quality=85, highlight=True)
     img = Image.open(io.BytesIO(data))
     assert img.format == "JPEG" and img.size == (400, 300)
+
+
+def test_get_view_is_the_view_rest_and_the_renderer_give(soap, client):
+    """GetView's elements map onto the view REST's query names: asked first (rendered for it),
+    the view is then a hit for REST under the same ETag, and a render of the same view in this
+    process gives the same bytes."""
+    fields = dict(style="schematic", yaw=123.0, pitch=33.0, distance=2500.0, aov=50.0, roll=4.0, width=300,
+                  height=200, quality=77, highlight=True, legend=True, datetime="2025-04-02T10:30:00",
+                  antialias=False)
+    data = soap.service.GetView(landscape="DE14", scenario="CAP209", **fields)
+    query = {k: str(v).lower() if isinstance(v, bool) else str(v) for k, v in fields.items()}
+    rest = client.get("/api/v1/landscapes/DE14/views/CAP209.jpg", params=query)
+    assert rest.status_code == 200 and rest.headers["x-cache"] == "HIT"
+    assert rest.content == data
+    assert render_view(preset_landscape("DE14"), "CAP209", ViewParams(**fields)) == data
 
 
 def test_get_grid_and_create(soap, client):

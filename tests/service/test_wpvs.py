@@ -38,6 +38,27 @@ def test_getview_deegree_keys_case_insensitive(client):
     assert lower.content == r.content
 
 
+@pytest.mark.parametrize("kvp, name, query", [
+    ({"DATASETS": "SE061:CAP219", "STYLES": "realistic", "POI": "2000,3100", "YAW": "300", "PITCH": "15",
+      "DISTANCE": "1800", "AOV": "40", "ROLL": "-3", "WIDTH": "288", "HEIGHT": "216", "OUTPUTFORMAT": "image/png",
+      "BACKGROUNDCOLOR": "0x336699", "DATETIME": "2025-08-10T08:00:00"},
+     "CAP219.png", {"style": "realistic", "poi": "2000,3100", "yaw": "300", "pitch": "15", "distance": "1800",
+                    "aov": "40", "roll": "-3", "width": "288", "height": "216", "background": "#336699",
+                    "datetime": "2025-08-10T08:00:00"}),
+    ({"DATASETS": "RO024", "STYLES": "schematic", "WIDTH": "200", "HEIGHT": "150", "QUALITY": "0.7",
+      "ANTIALIAS": "false"},
+     "baseline.jpg", {"style": "schematic", "width": "200", "height": "150", "quality": "70", "antialias": "false"}),
+])
+def test_getview_is_the_view_rest_gives(client, kvp, name, query):
+    """deegree3's keys map onto the view REST's query names: the view WPVS rendered is a hit
+    for REST, the same bytes under the same ETag."""
+    wpvs = client.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetView", **kvp})
+    assert wpvs.status_code == 200, wpvs.text
+    rest = client.get(f"/api/v1/landscapes/{kvp['DATASETS'].partition(':')[0]}/views/{name}", params=query)
+    assert rest.status_code == 200 and rest.headers["x-cache"] == "HIT"
+    assert rest.content == wpvs.content and rest.headers["etag"] == wpvs.headers["etag"]
+
+
 def test_getview_poi_in_etrs89_laea(client):
     report = client.get("/api/v1/landscapes/DE14").json()
     x, y = report["xllcorner"] + 2570, report["yllcorner"] + 2570
