@@ -21,7 +21,20 @@ class Metrics:
         self.generate = Histogram("siat_generate_seconds", "Time to generate a landscape", buckets=BUCKETS,
                                   registry=self.registry)
         self._cache = None
+        self._series: dict[tuple, tuple] = {}   # (route, method, status) -> its two series
         self.registry.register(self)
+
+    def observe_request(self, route: str, method: str, status: int, seconds: float) -> None:
+        """One request: its count and its time. The labelled series are looked up once each
+        (prometheus_client's labels() costs as much as the rest of a cache hit's bookkeeping)."""
+        key = (route, method, status)
+        series = self._series.get(key)
+        if series is None:
+            series = (self.requests.labels(route, method, str(status)), self.latency.labels(route))
+            if len(self._series) < 4096:   # methods are the client's to choose: bounded
+                self._series[key] = series
+        series[0].inc()
+        series[1].observe(seconds)
 
     def watch(self, cache) -> None:
         self._cache = cache

@@ -7,7 +7,6 @@ front (app.api.front), BodyLimit, SoapRoute.
 """
 from __future__ import annotations
 
-import logging
 import os
 import time
 import uuid
@@ -16,9 +15,7 @@ from fastapi.responses import JSONResponse
 
 from engine.errors import InputError
 
-from . import errors
-
-log = logging.getLogger("siat")
+from . import errors, logs
 
 
 class RequestContext:
@@ -61,11 +58,9 @@ class RequestContext:
         template = getattr(scope.get("route"), "path", None) or "unmatched"
         metrics = getattr(self.state, "metrics", None)
         if metrics is not None:
-            metrics.requests.labels(template, scope["method"], str(status["code"])).inc()
-            metrics.latency.labels(template).observe(ms / 1e3)
-        log.info("request", extra={"fields": {
-            "request_id": rid, "method": scope["method"], "path": scope["path"], "route": template,
-            "status": status["code"], "ms": round(ms, 2), "cache": status["cache"], "pid": os.getpid()}})
+            metrics.observe_request(template, scope["method"], status["code"], ms / 1e3)
+        logs.request({"request_id": rid, "method": scope["method"], "path": scope["path"], "route": template,
+                      "status": status["code"], "ms": round(ms, 2), "cache": status["cache"], "pid": os.getpid()})
 
 
 class HeadAsGet:

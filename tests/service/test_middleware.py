@@ -42,3 +42,30 @@ async def _hello(scope, receive, send):
 def test_head_is_the_get_without_its_body():
     r = _get(HeadAsGet(_hello), "HEAD")
     assert r.status_code == 200 and r.content == b"" and r.headers["content-length"] == "9"
+
+
+def test_the_request_line_is_the_json_formatters_line(monkeypatch):
+    """The request line written straight to the stream (app.logs.request) is the line the
+    JSON formatter writes for the same record, but for the instant in its timestamp."""
+    import io
+    import json
+    import re
+
+    from app import logs
+    stream = io.StringIO()
+    monkeypatch.setattr("sys.stderr", stream)
+    saved = logging.root.handlers[:], logging.root.level
+    try:
+        logs.configure(True, "info")
+        fields = {"request_id": "r-1", "method": "GET", "path": "/api/v1/x\u00e9\"y", "route": "unmatched",
+                  "status": 404, "ms": 0.5, "cache": None, "pid": 7}
+        logs.request(fields)
+        record = logging.getLogger("siat").makeRecord("siat", logging.INFO, __file__, 1, "request", None, None,
+                                                      extra={"fields": fields})
+        fast, slow = json.loads(stream.getvalue()), json.loads(logs.JsonFormatter().format(record))
+        assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z", fast["ts"])
+        assert {**fast, "ts": None} == {**slow, "ts": None}
+        assert list(fast) == list(slow), "the same keys in the same order"
+    finally:
+        logging.root.handlers[:], _ = saved
+        logging.root.setLevel(saved[1])
