@@ -187,6 +187,9 @@ def serve(
     # After a graceful shutdown uvicorn re-raises the SIGTERM it handled, and the process would
     # end as killed by it (143); a stop that let in-flight requests finish is status 0.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    if settings.warm and workers == 1:  # this process serves: compile shaders while it imports the app
+        from app.service import warm_in_background
+        warm_in_background()
     uvicorn.run("app.main:create_app", factory=True, host=settings.host, port=settings.port,
                 workers=workers, log_config=None, access_log=False, timeout_graceful_shutdown=30)
 

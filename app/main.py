@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import logging
 import threading
-import time
 from contextlib import asynccontextmanager
 
 from a2wsgi import WSGIMiddleware
@@ -20,7 +19,7 @@ from .api.front import CacheFront
 from .logs import configure
 from .metrics import Metrics
 from .middleware import BodyLimit, HeadAsGet, Later, RequestContext, SoapRoute
-from .service import build_store, warm
+from .service import build_store, warm_in_background
 from .settings import Settings
 from .soap import make_soap_app
 
@@ -40,10 +39,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         metrics.watch(store.cache)
         app.state.metrics, app.state.store = metrics, store
         app.state.soap.app = WSGIMiddleware(make_soap_app(store, settings))
-        if settings.warm:
-            t = time.perf_counter()
-            warm(store)
-            log.info("warm", extra={"fields": {"ms": round((time.perf_counter() - t) * 1e3, 1)}})
+        # the warm-up runs in the background: grids are answered meanwhile; /readyz waits for it
+        app.state.warmed = warm_in_background() if settings.warm else None
         app.state.ready.set()
         yield
         app.state.ready.clear()

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import logging
+import threading
+import time
 from pathlib import Path
 
 from engine.cache import build_cache
@@ -30,18 +32,49 @@ def build_store(settings: Settings, metrics: Metrics | None = None) -> Landscape
                           on_render=metrics.render.observe if metrics else None)
 
 
-def warm(store: LandscapeStore) -> None:
-    """Load the compiled kernels, start EGL and compile both styles' shaders (a tiny view
-    each), so that the first request pays for none of it. One after the other: both hold the
-    GIL, and a thread for the GL side made the warm-up slower, not faster."""
+def warm(store: LandscapeStore | None = None) -> None:
+    """Start EGL, load the compiled kernels and compile the shaders (a tiny view of each style,
+    the default style first), so that the first view pays for none of it. EGL first: the
+    render thread then compiles while this one loads the kernels (Mesa's compiler runs without
+    the GIL)."""
+    from engine import render
     from engine.landscape import generate
     from engine.spec import preset_spec
 
-    tiny = generate(preset_spec("MT00", n=5))
     try:
-        from engine import render
         render.start()
-        for style in ("realistic", "schematic"):
-            render.render_view(tiny, "baseline", render.ViewParams(style=style, width=32, height=24))
     except EngineError as e:  # no EGL here: grids still work; /readyz says so
         log.warning("render unavailable: %s", e)
+        generate(preset_spec("MT00", n=5))
+        return
+    tiny = generate(preset_spec("MT00", n=5))
+    for style in ("realistic", "schematic"):
+        render.render_view(tiny, "baseline", render.ViewParams(style=style, width=32, height=24))
+
+
+_warming: threading.Event | None = None
+_warming_lock = threading.Lock()
+
+
+def warm_in_background() -> threading.Event:
+    """The warm-up on a thread of its own, started once per process (by `siat serve` before it
+    imports the app, so that compiling shaders overlaps the imports; else by the app's
+    lifespan); the event is set when it is done. Requests are served meanwhile: grids at once,
+    a view once the render thread has compiled what it draws with."""
+    global _warming
+    with _warming_lock:
+        if _warming is not None:
+            return _warming
+        done = _warming = threading.Event()
+
+    def run() -> None:
+        t = time.perf_counter()
+        try:
+            warm()
+        except Exception:  # noqa: BLE001 - a failed warm-up leaves the first view to do it
+            log.exception("warm-up failed")
+        log.info("warm", extra={"fields": {"ms": round((time.perf_counter() - t) * 1e3, 1)}})
+        done.set()
+
+    threading.Thread(target=run, name="siat-warm", daemon=True).start()
+    return done

@@ -37,13 +37,16 @@ zero"): the classes shown are those the data (and ``range``) reach. Classes are
 from __future__ import annotations
 
 import ast
+import importlib.util
+import json
 import math
 import operator
 from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from palettable.colorbrewer import diverging, qualitative
 
 from .errors import InputError
 
@@ -74,10 +77,23 @@ class Scheme:
         return int(h[1:3], 16), int(h[3:5], 16), int(h[5:7], 16)
 
 
+@cache
+def _colorbrewer() -> dict:
+    """palettable's copy of the ColorBrewer table (its JSON data file), read without importing
+    palettable: its package imports every palette module, and matplotlib.pyplot where that is
+    installed (~0.3 s of every start of the service)."""
+    package = importlib.util.find_spec("palettable")   # finds the package, imports nothing
+    folder = Path(package.submodule_search_locations[0]) / "colorbrewer" / "data"
+    return json.loads((folder / "colorbrewer_all_schemes.json").read_text(encoding="utf-8"))
+
+
 def _brewer(name: str) -> tuple[str, ...]:
-    """Upper-case '#RRGGBB' of a palettable ColorBrewer map ('PuOr_9')."""
-    module = diverging if hasattr(diverging, name) else qualitative
-    return tuple(c.upper() for c in getattr(module, name).hex_colors)
+    """Upper-case '#RRGGBB' of a ColorBrewer map ('PuOr_9')."""
+    scheme, k = name.rsplit("_", 1)
+    for kind in ("Diverging", "Qualitative"):
+        if scheme in _colorbrewer()[kind]:
+            return tuple("#%02X%02X%02X" % tuple(rgb) for rgb in _colorbrewer()[kind][scheme][k]["Colors"])
+    raise KeyError(name)
 
 
 def _set1(*names: str) -> tuple[str, ...]:

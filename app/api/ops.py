@@ -16,7 +16,9 @@ async def healthz() -> dict:
 @router.get("/readyz", summary="Ready: EGL context up and the cache usable")
 def readyz(request: Request) -> JSONResponse:
     state = request.app.state
-    checks = {"warm": state.ready.is_set(), "render": _render_ok(), "cache": _cache_ok(state.store.cache)}
+    warmed = getattr(state, "warmed", None)
+    checks = {"warm": state.ready.is_set() and (warmed is None or warmed.is_set()), "render": _render_ok(),
+              "cache": _cache_ok(state.store.cache)}
     ok = all(checks.values())
     return JSONResponse({"status": "ready" if ok else "not ready", "checks": checks},
                         status_code=200 if ok else 503)
