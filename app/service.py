@@ -5,18 +5,21 @@ import logging
 import threading
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from engine.cache import build_cache
-from engine.errors import EngineError
-from engine.store import LandscapeStore
-
-from .metrics import Metrics
 from .settings import Settings
+
+if TYPE_CHECKING:   # imported where used: `siat serve` imports this module to start the warm-up
+    from engine.store import LandscapeStore     # before anything heavy
+
+    from .metrics import Metrics
 
 log = logging.getLogger("siat")
 
 
 def build_store(settings: Settings, metrics: Metrics | None = None) -> LandscapeStore:
+    from engine.cache import build_cache
+    from engine.store import LandscapeStore
     cache_dir = Path(settings.cache_dir)
     mb = 1 << 20
     cache = build_cache(settings.cache_memory_mb * mb, str(cache_dir / "views"), settings.cache_disk_mb * mb,
@@ -32,13 +35,20 @@ def build_store(settings: Settings, metrics: Metrics | None = None) -> Landscape
                           on_render=metrics.render.observe if metrics else None)
 
 
+#: The warm-up's views: tiny landscapes with and without water (the terrain shader's variants)
+#: from the default camera, and a close-up where the near trees are meshes.
+WARM_VIEWS = (("MT00", {}), ("DE14", {}), ("MT00", {"pitch": 8, "distance": 120, "width": 64, "height": 48}))
+
+
 def warm(store: LandscapeStore | None = None) -> None:
-    """Start EGL, load the compiled kernels and compile the shaders (a tiny view of each style,
-    the default style first), so that the first view pays for none of it. EGL first: the
-    render thread then compiles while this one loads the kernels (Mesa's compiler runs without
-    the GIL)."""
+    """Start EGL, load the compiled kernels and compile the shaders (tiny views of each style,
+    the default style first), so that a first view pays for little of it. In the background
+    on the render thread (engine.render.context.in_background): a request's view that arrives
+    meanwhile goes first, and compiles what it draws with itself."""
     from engine import render
+    from engine.errors import EngineError
     from engine.landscape import generate
+    from engine.render import context
     from engine.spec import preset_spec
 
     try:
@@ -47,9 +57,12 @@ def warm(store: LandscapeStore | None = None) -> None:
         log.warning("render unavailable: %s", e)
         generate(preset_spec("MT00", n=5))
         return
-    tiny = generate(preset_spec("MT00", n=5))
-    for style in ("realistic", "schematic"):
-        render.render_view(tiny, "baseline", render.ViewParams(style=style, width=32, height=24))
+    tiny = {region: generate(preset_spec(region, n=5)) for region in ("MT00", "DE14")}
+    with context.in_background():
+        for style in ("realistic", "schematic"):
+            for region, camera in WARM_VIEWS:
+                params = {"style": style, "width": 32, "height": 24, **camera}
+                render.render_view(tiny[region], "baseline", render.ViewParams(**params))
 
 
 _warming: threading.Event | None = None

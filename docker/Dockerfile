@@ -54,8 +54,12 @@ WORKDIR /home/siat
 # numba's cache is keyed by the CPU, so kernels built for the build host's would be recompiled,
 # ~25 s per worker, by every container on another CPU (and fail where the image runs as an
 # arbitrary read-only uid). Warming a tiny view set into a throw-away cache does it, and the
-# first request of a new container then pays neither the compilation nor a missing EGL.
+# first request of a new container then pays neither the compilation nor a missing EGL. The
+# service's own warm-up (app.service.warm: every shader program a first view draws with) then
+# fills Mesa's shader cache of this user (~/.cache/mesa_shader_cache): a container on a CPU of
+# the build host's kind starts without compiling shaders (Mesa keys that cache by the CPU).
 RUN SIAT_CACHE_DIR=/tmp/siat-build siat warm --regions MT00 --yaws 0 --sizes 64x48 \
+ && python -c "from app.service import warm; warm()" \
  && rm -rf /tmp/siat-build
 EXPOSE 8000
 # /healthz answers while renders run. Docker and compose only mark a failing container

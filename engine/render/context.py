@@ -3,7 +3,8 @@
 A moderngl context is current in one thread only: calls from any other thread draw nothing and
 raise nothing (black images). So the context is created inside a dedicated daemon thread and
 every GL call runs there; callers hand a job to :func:`run` and block until it is done. Jobs run
-one at a time, in the order submitted.
+one at a time, in the order submitted; jobs submitted under :func:`in_background` (the
+warm-up) only when no other job waits, so that a request's view never queues behind them.
 
 The context is headless EGL: Mesa's llvmpipe on machines without a GPU, the GPU's driver where
 there is one. If EGL cannot start, :class:`engine.errors.RenderUnavailable` says which system
@@ -11,9 +12,12 @@ packages provide it.
 """
 from __future__ import annotations
 
+import itertools
 import queue
 import threading
+from collections.abc import Iterator
 from concurrent.futures import Future
+from contextlib import contextmanager
 from typing import Any, Callable
 
 from ..errors import RenderUnavailable
@@ -42,8 +46,25 @@ def create_context():
     raise RuntimeError("; ".join(errors))
 
 
+#: Queue priorities: requests' jobs, then background ones, then the end of the thread.
+URGENT, BACKGROUND, END = 0, 1, 2
+
+_local = threading.local()
+
+
+@contextmanager
+def in_background() -> Iterator[None]:
+    """Jobs this thread submits meanwhile wait for every other job (the warm-up's)."""
+    _local.background = True
+    try:
+        yield
+    finally:
+        _local.background = False
+
+
 class RenderThread:
-    """Owns the context; runs ``job(ctx, state)`` calls one after the other.
+    """Owns the context; runs ``job(ctx, state)`` calls one after the other, requests' jobs
+    before background ones, each kind in the order submitted.
 
     ``state`` is a dict private to the thread, where renderers keep their GL objects
     (programs, framebuffers, scenes) between jobs.
@@ -51,7 +72,8 @@ class RenderThread:
 
     def __init__(self):
         self._lock = threading.Lock()
-        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self._jobs: queue.PriorityQueue = queue.PriorityQueue()
+        self._order = itertools.count()
         self._thread: threading.Thread | None = None
         self._ready = threading.Event()
         self._failure: str | None = None
@@ -73,7 +95,8 @@ class RenderThread:
         """Run ``job(ctx, state)`` on the render thread and return (or raise) its result."""
         self.start()
         future: Future = Future()
-        self._jobs.put((job, future))
+        priority = BACKGROUND if getattr(_local, "background", False) else URGENT
+        self._jobs.put((priority, next(self._order), (job, future)))
         return future.result()
 
     def stop(self) -> None:
@@ -81,7 +104,7 @@ class RenderThread:
         with self._lock:
             thread, self._thread = self._thread, None
         if thread is not None and thread.is_alive():
-            self._jobs.put(None)
+            self._jobs.put((END, next(self._order), None))
             thread.join()
 
     def _main(self) -> None:
@@ -98,7 +121,7 @@ class RenderThread:
         self._ready.set()
         state: dict = {}
         while True:
-            item = self._jobs.get()
+            item = self._jobs.get()[2]
             if item is None:
                 break
             job, future = item

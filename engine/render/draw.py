@@ -49,20 +49,33 @@ def smooth_target(ctx, width: int, height: int) -> dict:
     return {"smooth": smooth, "smoothed": ctx.framebuffer([smooth])}
 
 
-def antialias(stage: Stage, frame: dict, source) -> object:
-    """The finished image ``source`` (a texture of the frame's size) anti-aliased into the
-    frame's ``smoothed`` framebuffer (antialias.frag.glsl), which it returns. One full-screen
-    pass: its cost is flat per pixel, whatever the scene holds."""
+def antialias(stage: Stage, frame: dict, source, source_fbo, bounds: tuple[int, int, int, int]):
+    """The finished image (texture ``source``, attached to ``source_fbo``) anti-aliased into the
+    frame's ``smoothed`` framebuffer (antialias.frag.glsl), which it returns. Only over
+    ``bounds`` (a rectangle holding everything drawn): beyond it is sky or paper, copied as it
+    is. One full-screen pass over that
+    rectangle: its cost is flat per pixel, whatever the scene holds."""
     ctx = stage.ctx
+    width, height = source.size
+    target = frame["smoothed"]
+    x0, y0, x1, y1 = bounds
+    # two pixels more each way: the ink reaches one pixel left of and below the bounds, and the
+    # pixel beyond that meets it
+    x0, y0, x1, y1 = max(x0 - 2, 0), max(y0 - 2, 0), min(x1 + 2, width), min(y1 + 2, height)
+    if (x0, y0, x1, y1) != (0, 0, width, height):
+        ctx.copy_framebuffer(target, source_fbo)
+    if x1 <= x0 or y1 <= y0:
+        return target
     source.filter = (moderngl.LINEAR, moderngl.LINEAR)
     source.repeat_x = source.repeat_y = False
-    target = frame["smoothed"]
     target.use()
+    ctx.viewport = (0, 0, width, height)
     ctx.enable_only(moderngl.NOTHING)
-    ctx.scissor = None
+    ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
     source.use(3)
     prog = stage.program("sky.vert.glsl", "antialias.frag.glsl")
     stage.sky_vao(prog).render(moderngl.TRIANGLES, vertices=3)
+    ctx.scissor = None
     return target
 
 

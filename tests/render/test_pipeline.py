@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 from render_landscapes import make_landscape
@@ -100,3 +101,37 @@ def test_the_same_view_is_the_same_bytes_in_any_process():
         assert proc.returncode == 0, err
         assert json.loads(out) == here
     assert len(set(here)) == len(here), "eight different views"
+
+
+def test_a_request_goes_before_the_background_jobs_that_wait():
+    """The warm-up's jobs (in_background) never hold a request's view up beyond the one that
+    is running: a job submitted later but not in the background runs before them."""
+    from engine.render import context
+    order, running, gate = [], threading.Event(), threading.Event()
+
+    def first(ctx, state):
+        running.set()
+        gate.wait(10)
+        order.append("running")
+
+    def submit(job, background):
+        def go():
+            if background:
+                with context.in_background():
+                    context.run(job)
+            else:
+                context.run(job)
+        t = threading.Thread(target=go)
+        t.start()
+        return t
+
+    threads = [submit(first, True)]
+    assert running.wait(30)
+    threads.append(submit(lambda ctx, state: order.append("background"), True))
+    time.sleep(0.2)   # queued
+    threads.append(submit(lambda ctx, state: order.append("request"), False))
+    time.sleep(0.2)
+    gate.set()
+    for t in threads:
+        t.join(30)
+    assert order == ["running", "request", "background"]
