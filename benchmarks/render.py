@@ -63,9 +63,21 @@ def summary(times: list[float]) -> dict:
             "max_ms": round(max(times), 2), "runs": len(times)}
 
 
-def emit(name: str, times: list[float], **extra) -> float:
+def emit(name: str, times: list[float], cpu: list[float] | None = None, **extra) -> float:
+    """A row; ``cpu``: the process's CPU time of each run (the render thread, llvmpipe's
+    threads, the encoder), which a machine shared with other work inflates much less than
+    the wall time."""
+    if cpu:
+        extra = {"cpu_median_ms": round(statistics.median(cpu), 2), "cpu_min_ms": round(min(cpu), 2), **extra}
     print(json.dumps({"name": name, **summary(times), **extra}), flush=True)
     return statistics.median(times)
+
+
+def clocked(fn) -> tuple[float, float]:
+    """(wall ms, process CPU ms) of one call."""
+    t, c = time.perf_counter(), time.process_time()
+    fn()
+    return (time.perf_counter() - t) * 1000, (time.process_time() - c) * 1000
 
 
 def timed(fn, runs: int) -> list[float]:
@@ -207,17 +219,18 @@ def views(landscape, scenario: str, runs: int) -> dict:
             for aa in (True, False):
                 params = ViewParams(style=style, width=w, height=h, antialias=aa)
                 name = f"view_{style}_{w}x{h}{'' if aa else '_no_aa'}"
-                repeated, new = [], []
+                wall = {"repeated": [], "new": []}
+                cpu = {"repeated": [], "new": []}
                 render_view(landscape, scenario, params)                       # warm
                 for i in range(runs):   # in turns, so that both meet the same machine
-                    for kind, out in (("repeated", repeated), ("new", new)):
+                    for kind in (("repeated", "new") if i % 2 else ("new", "repeated")):
                         p = params if kind == "repeated" else new_view(params, i)
-                        t = time.perf_counter()
-                        render_view(landscape, scenario, p)
-                        out.append((time.perf_counter() - t) * 1000)
+                        ms, cpu_ms = clocked(lambda: render_view(landscape, scenario, p))
+                        wall[kind].append(ms)
+                        cpu[kind].append(cpu_ms)
                 budget = {"budget_ms": BUDGET_MS[style]} if aa and w == 1024 else {}
-                medians[f"{name}_repeated"] = emit(f"{name}_repeated", repeated, **budget)
-                medians[f"{name}_new"] = emit(f"{name}_new", new, **budget)
+                for kind in ("repeated", "new"):
+                    medians[f"{name}_{kind}"] = emit(f"{name}_{kind}", wall[kind], cpu[kind], **budget)
         closeup = ViewParams(style=style, pitch=12, distance=900)
         emit(f"view_{style}_1024x768_closeup", timed(lambda i=0: render_view(landscape, scenario, closeup), runs))
     return medians
@@ -285,23 +298,26 @@ def peer_pairings(landscape, scenario: str, runs: int) -> None:
     peers = {aa: Pyvista(landscape, scenario, base, msaa=aa) for aa in (False, True)}
     ours = {aa: base.model_copy(update={"antialias": aa}) for aa in (False, True)}
     times = {(who, aa): [] for who in ("ours", "peer") for aa in (False, True)}
+    cpu = {key: [] for key in times}
     for aa in (False, True):
         render_view(landscape, scenario, ours[aa])
     for i in range(runs):
         order = [("ours", False), ("peer", False), ("ours", True), ("peer", True)]
         for who, aa in (order if i % 2 else order[::-1]):
-            t = time.perf_counter()
-            if who == "ours":
-                render_view(landscape, scenario, ours[aa])
-            else:
-                peers[aa].frame()
-            times[(who, aa)].append((time.perf_counter() - t) * 1000)
+            ms, cpu_ms = clocked(lambda: render_view(landscape, scenario, ours[aa]) if who == "ours"
+                                 else peers[aa].frame())
+            times[(who, aa)].append(ms)
+            cpu[(who, aa)].append(cpu_ms)
     for aa in (False, True):
         label = "msaa_default" if aa else "msaa_off"
         ours_ms, peer_ms = statistics.median(times[("ours", aa)]), statistics.median(times[("peer", aa)])
-        emit(f"pair_{label}_ours_realistic_1024x768{'' if aa else '_no_aa'}", times[("ours", aa)])
-        emit(f"pair_{label}_peer_pyvista_1024x768", times[("peer", aa)], peer=True, trees=peers[aa].trees,
-             multisamples=peers[aa].samples, ratio_peer_to_ours=round(peer_ms / ours_ms, 2),
+        emit(f"pair_{label}_ours_realistic_1024x768{'' if aa else '_no_aa'}", times[("ours", aa)],
+             cpu[("ours", aa)])
+        emit(f"pair_{label}_peer_pyvista_1024x768", times[("peer", aa)], cpu[("peer", aa)], peer=True,
+             trees=peers[aa].trees, multisamples=peers[aa].samples,
+             ratio_peer_to_ours=round(peer_ms / ours_ms, 2),
+             cpu_ratio_peer_to_ours=round(statistics.median(cpu[("peer", aa)])
+                                          / statistics.median(cpu[("ours", aa)]), 2),
              budget_ratio=PEER_RATIO)
     for peer in peers.values():
         peer.close()

@@ -7,7 +7,8 @@
   view's bytes; beside it cold_start_first_view_warm_mesa, the same with a shader cache that an
   earlier start filled (as the image carries one). Starts of the two kinds take turns. Both keep
   numba's compiled kernels (the image compiles them at build time) and the OS's file cache.
-  ``serving_ms``: when /healthz first answered (grids are served from then on).
+  ``serving_ms``: when /healthz first answered (grids are served from then on);
+  ``server_cpu_ms``: the CPU time the server had used by the first view's bytes.
 - rest_view_hit: a cached view over REST with the service's default logging (a JSON line per
   request, to a file as a container's log goes to one): p50 latency (keep-alive, one at a time)
   and requests per second with wrk (Debian's `wrk`; 2 threads, 16 connections); beside it
@@ -76,6 +77,13 @@ def start_server(cache_dir: str, log_path: str, **env) -> tuple[subprocess.Popen
             time.sleep(0.01)
 
 
+def cpu_ms(pid: int) -> float:
+    """CPU time a process has used so far (all its threads), from /proc: a figure that a
+    machine shared with other work inflates far less than the wall time."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) * 1e3 / os.sysconf("SC_CLK_TCK")
+
+
 def stop(proc: subprocess.Popen) -> None:
     proc.terminate()
     proc.wait()
@@ -118,7 +126,7 @@ def cold_starts(tmp: str, runs: int) -> None:
     httpx.get(url + FIRST_VIEW, timeout=120)
     httpx.get(url + FIRST_VIEW + "?style=schematic", timeout=120)
     stop(proc)
-    found = {"truly_cold": ([], []), "warm_mesa": ([], [])}
+    found = {"truly_cold": ([], [], []), "warm_mesa": ([], [], [])}
     for i in range(runs):
         for kind in (("truly_cold", "warm_mesa") if i % 2 else ("warm_mesa", "truly_cold")):
             mesa = os.path.join(tmp, f"mesa-{i}") if kind == "truly_cold" else warm_mesa
@@ -127,10 +135,12 @@ def cold_starts(tmp: str, runs: int) -> None:
             first = httpx.get(url + FIRST_VIEW, timeout=120)
             found[kind][0].append((time.perf_counter() - t0) * 1e3)
             found[kind][1].append(serving * 1e3)
+            found[kind][2].append(cpu_ms(proc.pid))
             assert first.status_code == 200, first.text
             stop(proc)
-    for kind, (views, serving) in found.items():
+    for kind, (views, serving, cpu) in found.items():
         emit(f"cold_start_first_view_{kind}", **spread(views), serving_ms=round(statistics.median(serving), 1),
+             server_cpu_ms=round(statistics.median(cpu), 1),
              budget_ms=2000.0 if kind == "truly_cold" else None,
              mesa_shader_cache="a new directory per start" if kind == "truly_cold" else "filled by an earlier start")
 
