@@ -141,6 +141,8 @@ def render(
     highlight: bool = typer.Option(False, "--highlight", help="changed cells in dark blue"),
     legend: bool = typer.Option(False, "--legend", help="a legend of the land uses in view"),
     background: Optional[str] = typer.Option(None, "--background", help="sky colour, hex: #87ceeb"),
+    antialias: bool = typer.Option(True, "--antialias/--no-antialias",
+                                   help="smooth edges (default); raw pixels without"),
 ):
     """Render a perspective view of a landscape to a JPEG or PNG file."""
     from app.params import IMAGE_SUFFIXES, view_params
@@ -155,7 +157,7 @@ def render(
     params = view_params({"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov,
                           "roll": roll, "width": width, "height": height, "datetime": datetime,
                           "quality": quality, "poi": poi, "highlight": highlight, "legend": legend,
-                          "background": background, "format": IMAGE_SUFFIXES[suffix]})
+                          "background": background, "antialias": antialias, "format": IMAGE_SUFFIXES[suffix]})
     sp = load_spec(region, spec, seed, n)
     if scenario not in sp.scenarios:
         from engine.errors import NotFoundError
@@ -195,6 +197,9 @@ def serve(
     # After a graceful shutdown uvicorn re-raises the SIGTERM it handled, and the process would
     # end as killed by it (143); a stop that let in-flight requests finish is status 0.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    if settings.warm and workers == 1:  # this process serves: compile shaders while it imports the app
+        from app.service import warm_in_background
+        warm_in_background()
     # request heads and bodies with deadlines (app/protocol.py): slow clients cannot hold connections
     http = functools.partial(TimedH11Protocol, header_timeout_s=settings.header_timeout_s,
                              body_timeout_s=settings.body_timeout_s)

@@ -72,17 +72,17 @@ def make_service(store, settings):
         # the options added later (poi, background, format) come last: document/literal elements go
         # in the WSDL's order, so the clients written for the first ones keep working
         @rpc(Unicode(min_occurs=1, nillable=False), Unicode, Unicode, Double, Double, Double, Double, Double,
-             Integer, Integer, Integer, Boolean, Boolean, Unicode, Unicode, Unicode, Unicode,
+             Integer, Integer, Integer, Boolean, Boolean, Unicode, Unicode, Unicode, Unicode, Boolean,
              _returns=ByteArray)
         def GetView(ctx, landscape, scenario, style, yaw, pitch, distance, aov, roll, width, height, quality,
-                    highlight, legend, datetime, poi, background, format):
+                    highlight, legend, datetime, poi, background, format, antialias):
             """A perspective view as JPEG or PNG (base64Binary). Camera and options as REST /views
             (deegree3 WPVS): poi "x,y[,z]" landscape-local metres, background hex RRGGBB, format
-            jpeg (default) or png."""
+            jpeg (default) or png, antialias (default true)."""
             given = {"style": style, "yaw": yaw, "pitch": pitch, "distance": distance, "aov": aov,
                      "roll": roll, "width": width, "height": height, "quality": quality,
                      "highlight": highlight, "legend": legend, "datetime": datetime, "poi": poi,
-                     "background": background, "format": format or "jpeg"}
+                     "background": background, "format": format or "jpeg", "antialias": antialias}
             try:
                 params = view_params(given, settings.max_size)
                 data, _, _ = store.view(landscape, scenario or "baseline", params)

@@ -16,8 +16,9 @@ async def healthz() -> dict:
 @router.get("/readyz", summary="Ready: EGL context up, the cache usable, the spec store answering")
 def readyz(request: Request) -> JSONResponse:
     state = request.app.state
-    checks = {"warm": state.ready.is_set(), "render": _render_ok(), "cache": _cache_ok(state.store.cache),
-              "specs": _specs_ok(state.store.specs)}
+    warmed = getattr(state, "warmed", None)
+    checks = {"warm": state.ready.is_set() and (warmed is None or warmed.is_set()), "render": _render_ok(),
+              "cache": _cache_ok(state.store.cache), "specs": _specs_ok(state.store.specs)}
     ok = all(checks.values())
     return JSONResponse({"status": "ready" if ok else "not ready", "checks": checks},
                         status_code=200 if ok else 503)

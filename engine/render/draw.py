@@ -1,5 +1,6 @@
 """Drawing shared by both styles, on the render thread: trees and buildings (meshes near,
-sprites far), the terrain's shader variants, and reading the pixels back."""
+sprites far), the terrain's shader variants, the anti-aliasing pass, and reading the pixels
+back."""
 from __future__ import annotations
 
 import moderngl
@@ -40,6 +41,42 @@ def draw_objects(stage: Stage, staged: StagedScene, plan: DrawPlan, style: str) 
 
 def variant_defines(variant: int) -> tuple[str, ...]:
     return tuple(d for bit, d in VARIANT_DEFINES.items() if variant & bit)
+
+
+def smooth_target(ctx, width: int, height: int) -> dict:
+    """The anti-aliasing pass's target (added to each style's framebuffer set)."""
+    smooth = ctx.texture((width, height), 4)
+    return {"smooth": smooth, "smoothed": ctx.framebuffer([smooth])}
+
+
+def antialias(stage: Stage, frame: dict, source, source_fbo, bounds: tuple[int, int, int, int]):
+    """The finished image (texture ``source``, attached to ``source_fbo``) anti-aliased into the
+    frame's ``smoothed`` framebuffer (antialias.frag.glsl), which it returns. Only over
+    ``bounds`` (a rectangle holding everything drawn): beyond it is sky or paper, copied as it
+    is. One full-screen pass over that
+    rectangle: its cost is flat per pixel, whatever the scene holds."""
+    ctx = stage.ctx
+    width, height = source.size
+    target = frame["smoothed"]
+    x0, y0, x1, y1 = bounds
+    # two pixels more each way: the ink reaches one pixel left of and below the bounds, and the
+    # pixel beyond that meets it
+    x0, y0, x1, y1 = max(x0 - 2, 0), max(y0 - 2, 0), min(x1 + 2, width), min(y1 + 2, height)
+    if (x0, y0, x1, y1) != (0, 0, width, height):
+        ctx.copy_framebuffer(target, source_fbo)
+    if x1 <= x0 or y1 <= y0:
+        return target
+    source.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    source.repeat_x = source.repeat_y = False
+    target.use()
+    ctx.viewport = (0, 0, width, height)
+    ctx.enable_only(moderngl.NOTHING)
+    ctx.scissor = (x0, y0, x1 - x0, y1 - y0)
+    source.use(3)
+    prog = stage.program("sky.vert.glsl", "antialias.frag.glsl")
+    stage.sky_vao(prog).render(moderngl.TRIANGLES, vertices=3)
+    ctx.scissor = None
+    return target
 
 
 def read_rgba(fbo, width: int, height: int) -> np.ndarray:
