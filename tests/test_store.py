@@ -73,7 +73,7 @@ import json, sys
 from engine.cache import DiskStore, LayeredCache, MemoryStore
 from engine.render import ViewParams, renderer_identity
 from engine.store import LandscapeStore
-store = LandscapeStore(LayeredCache([DiskStore(sys.argv[1], 64 << 20)]), LayeredCache([MemoryStore(1 << 20)]))
+store = LandscapeStore(LayeredCache([DiskStore(sys.argv[1], 64 << 20)]), None)
 _, key, hit = store.view("MT00", "CAP209", ViewParams(width=96, height=72, yaw=15))
 store.close()
 print(json.dumps({"key": key, "hit": hit, "renderer": renderer_identity()}))
