@@ -58,6 +58,10 @@ class SpecStore(Protocol):
     def get(self, ident: str) -> bytes | None:
         """The bytes stored under `ident`, or None."""
 
+    def names(self, prefix: str, limit: int) -> list[str]:
+        """Up to ``limit`` ids starting with ``prefix``, newest first (what every replica lists)."""
+        ...
+
     def close(self) -> None: ...
 
 
@@ -121,6 +125,15 @@ class SQLiteSpecStore:
             except sqlite3.Error as e:
                 raise SpecStoreUnavailable(f"spec store {self.path}: {e}") from None
         return None if row is None else bytes(row[0])
+
+    def names(self, prefix: str, limit: int) -> list[str]:
+        with self._lock:
+            try:
+                rows = self._db.execute(f"SELECT id FROM {TABLE} WHERE id LIKE ? ESCAPE '\\' "
+                                        "ORDER BY created_at DESC, id LIMIT ?", (_like(prefix), limit)).fetchall()
+            except sqlite3.Error as e:
+                raise SpecStoreUnavailable(f"spec store {self.path}: {e}") from None
+        return [r[0] for r in rows]
 
     def close(self) -> None:
         with self._lock:
@@ -197,6 +210,12 @@ class PostgresSpecStore:
         row = conn.execute(f"SELECT spec FROM {TABLE} WHERE id = %s", (ident,)).fetchone()
         return None if row is None else bytes(row[0])
 
+    @staticmethod
+    def _names(conn, prefix: str, limit: int) -> list[str]:
+        rows = conn.execute(f"SELECT id FROM {TABLE} WHERE id LIKE %s ESCAPE '\\' "
+                            "ORDER BY created_at DESC, id LIMIT %s", (_like(prefix), limit)).fetchall()
+        return [r[0] for r in rows]
+
     def put(self, ident: str, spec: bytes) -> None:
         _check(ident, spec)
         spec = bytes(spec)
@@ -210,11 +229,20 @@ class PostgresSpecStore:
         with self._lock:
             return self._call(self._get, ident)
 
+    def names(self, prefix: str, limit: int) -> list[str]:
+        with self._lock:
+            return self._call(self._names, prefix, limit)
+
     def close(self) -> None:
         with self._lock:
             if self._conn is not None:
                 self._conn.close()
                 self._conn = None
+
+
+def _like(prefix: str) -> str:
+    """A LIKE pattern matching ids that start with ``prefix`` literally (ESCAPE '\\')."""
+    return prefix.replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_") + "%"
 
 
 def _without_password(url: str) -> str:

@@ -26,7 +26,7 @@ from .flight import SingleFlight
 from .grids import GRIDS_VERSION, PRJ_WKT, to_ascii
 from .landscape import Landscape, generate
 from .spec import LandscapeSpec, parse_spec, preset_spec, presets, spec_key
-from .specstore import SpecStore
+from .specstore import SpecStore, SpecStoreUnavailable
 
 log = logging.getLogger("engine.store")
 
@@ -36,6 +36,9 @@ GRID_FORMATS = {"asc": "text/plain; charset=us-ascii", "prj": "text/plain; chars
 VIEW_FORMATS = {"jpeg": "image/jpeg", "png": "image/png"}
 #: Generations queued or running at once; beyond it a request for a new landscape is Busy (503)
 #: at once rather than queued behind work that may outlast every request waiting for it.
+#: How many POSTed landscapes the capabilities list (newest first), so that a GetCapabilities
+#: stays small however many specs a service has kept; each is still served by its id.
+KNOWN_LIMIT = 256
 MAX_PENDING_GENERATIONS = 8
 
 
@@ -106,9 +109,22 @@ class LandscapeStore:
         return key
 
     def known(self) -> list[tuple[str, LandscapeSpec]]:
-        """(id, spec) of the presets and of every landscape this process has been given or asked
-        for, presets first."""
+        """(id, spec) of the presets, of the newest landscapes POSTed to any replica (up to
+        KNOWN_LIMIT, from the durable spec store) and of every one this process has been given
+        or asked for, presets first. Without the spec store (down, or none), this process's."""
         out = {code: self.spec(code) for code in presets()}
+        stored: list[str] = []
+        if self.specs is not None:
+            try:
+                stored = [name.removeprefix("spec-") for name in self.specs.names("spec-", KNOWN_LIMIT)]
+            except SpecStoreUnavailable as e:
+                log.warning("listing landscapes: %s; only this process's are listed", e)
+        for ident in stored:
+            if ident not in out and _is_key(ident):
+                try:
+                    out[ident] = self.spec(ident)
+                except EngineError:
+                    continue  # unreadable now (or of an older generator): not listed, not an error
         out.update({ident: spec for ident, (spec, _) in list(self._ids.items()) if ident not in out})
         return list(out.items())
 

@@ -111,7 +111,8 @@ def parse_name(name: str, key: str) -> tuple[str, str]:
 
 
 def known(request: Request):
-    """(id, spec) of every landscape the service lists: the presets and those given to this process."""
+    """(id, spec) of every landscape the service lists: the presets, the newest POSTed to any
+    replica (the spec store), and those this process was given."""
     return store_of(request).known()
 
 

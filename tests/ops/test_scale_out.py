@@ -51,6 +51,10 @@ def test_a_view_rendered_by_one_replica_is_a_hit_on_the_other(replicas):
                                        "permanent_crops": 0, "open_spaces": 0, "water_bodies": 0,
                                        "semi_natural_vegetation": 0, "shrubs_herbaceous": 0}}}
     ident = ca.post("/api/v1/landscapes", json=spec).json()["id"]
+    # ... and listed by the other's capabilities before it was ever asked for it there
+    caps = cb.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetCapabilities"}).text
+    assert f"<wpvs:Name>{ident}:baseline</wpvs:Name>" in caps
+    assert f"<Name>{ident}.baseline</Name>" in cb.get("/wms", params={"SERVICE": "WMS", "REQUEST": "GetCapabilities"}).text
     assert view(cb, 0, ident=ident).headers["x-cache"] == "MISS"
     assert view(ca, 0, ident=ident).headers["x-cache"] == "HIT"
     assert metric(cb.get("/metrics").text, 'siat_cache_hits_total{layer="redis"}') >= 2

@@ -45,6 +45,20 @@ def test_a_changed_spec_under_a_stored_id_is_refused_and_the_stored_one_kept(sto
     store.close()
 
 
+def test_names_by_prefix_newest_first(store_url):
+    """What the capabilities list: ids by prefix, newest first, bounded; LIKE's wildcards in a
+    prefix match only themselves."""
+    store = open_spec_store(store_url)
+    for ident in ("spec-a", "spec-b", "indicators-a", "spec_x", "spec-c"):
+        store.put(ident, b"x")
+        time.sleep(0.01)  # distinct creation times
+    assert store.names("spec-", 10) == ["spec-c", "spec-b", "spec-a"]
+    assert store.names("spec-", 2) == ["spec-c", "spec-b"]
+    assert store.names("spec_", 10) == ["spec_x"]
+    assert store.names("%", 10) == [] and store.names("nothing-", 10) == []
+    store.close()
+
+
 @pytest.mark.parametrize("ident, spec, words", [
     ("", b"x", "id: must be 1 to 128"), ("a/b", b"x", "id: must be"), ("x" * 129, b"x", "id: must be"),
     (7, b"x", "id: must be"), ("ok", b"", "spec: must be 1 to"), ("ok", "text", "spec: must be bytes"),
