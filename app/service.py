@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 from .settings import Settings
 
 if TYPE_CHECKING:   # imported where used: `siat serve` imports this module to start the warm-up
-    from engine.cache import LayeredCache       # before anything heavy
+    from engine.cache import LayeredCache  # before anything heavy
     from engine.store import LandscapeStore
 
     from .metrics import Metrics
@@ -100,7 +100,7 @@ def warm_in_background() -> threading.Event:
         t = time.perf_counter()
         try:
             warm()
-        except Exception:  # noqa: BLE001 - a failed warm-up leaves the first view to do it
+        except Exception:
             log.exception("warm-up failed")
         log.info("warm", extra={"fields": {"ms": round((time.perf_counter() - t) * 1e3, 1)}})
         done.set()

@@ -31,9 +31,19 @@ import threading
 from xml.sax.saxutils import escape
 
 from lxml import etree
-
-from spyne import (Application, Array, Boolean, ByteArray, ComplexModel, Double, Fault, Integer, ServiceBase,
-                   Unicode, rpc)
+from spyne import (
+    Application,
+    Array,
+    Boolean,
+    ByteArray,
+    ComplexModel,
+    Double,
+    Fault,
+    Integer,
+    ServiceBase,
+    Unicode,
+    rpc,
+)
 from spyne.interface.wsdl import Wsdl11
 from spyne.protocol.soap import Soap11
 from spyne.server.wsgi import WsgiApplication

@@ -84,6 +84,7 @@ def landlab_erosion(z0: np.ndarray, steps: int):
     times on a raster of z0 (20 m), edges open."""
     from landlab import RasterModelGrid
     from landlab.components import FastscapeEroder, FlowAccumulator
+
     from engine import terrain
 
     def run():

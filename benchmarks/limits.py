@@ -149,7 +149,7 @@ def trickle(url: str, head: bytes, body: bytes = b"", *, slow_body: bool) -> tup
                 i += 1
             try:
                 chunk = s.recv(65536)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 break

@@ -40,19 +40,25 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.edges import edge_shares  # noqa: E402
-from engine.landscape import generate  # noqa: E402
-from engine.render import ViewParams, camera_for, context, render_pixels, render_view  # noqa: E402
-from engine.render import meshes  # noqa: E402
-from engine.render.encode import encode  # noqa: E402
-from engine.render.gpu import Stage, StagedScene  # noqa: E402
-from engine.render.instances import BROADLEAF, BUSH, CONIFER, ORCHARD  # noqa: E402
-from engine.render.lighting import lighting, view_block  # noqa: E402
-from engine.render.pipeline import SCENES, passes  # noqa: E402
-from engine.render.plan import View, plan_view  # noqa: E402
-from engine.render.scene import Scene, build_scene  # noqa: E402
-from engine.render.styles import STYLES  # noqa: E402
-from engine.spec import preset_spec  # noqa: E402
+from benchmarks.edges import edge_shares
+from engine.landscape import generate
+from engine.render import (
+    ViewParams,
+    camera_for,
+    context,
+    meshes,
+    render_pixels,
+    render_view,
+)
+from engine.render.encode import encode
+from engine.render.gpu import Stage, StagedScene
+from engine.render.instances import BROADLEAF, BUSH, CONIFER, ORCHARD
+from engine.render.lighting import lighting, view_block
+from engine.render.pipeline import SCENES, passes
+from engine.render.plan import View, plan_view
+from engine.render.scene import Scene, build_scene
+from engine.render.styles import STYLES
+from engine.spec import preset_spec
 
 BUDGET_MS = {"realistic": 70.0, "schematic": 55.0}
 PEER_RATIO = 3.0

@@ -112,7 +112,7 @@ def svg(palette: Scheme, legend_rows: list[Row], title: str | None = None, units
         f'<svg xmlns="http://www.w3.org/2000/svg" width="{WIDTH}" height="{height}" '
         f'viewBox="0 0 {WIDTH} {height}" font-family="DejaVu Sans, Arial, sans-serif" role="img">\n'
         f'<rect width="{WIDTH}" height="{height}" fill="#ffffff"/>\n{body}\n</svg>\n'
-    ).encode("utf-8")
+    ).encode()
 
 
 #: Pillow's built-in font has ASCII glyphs only: the signs a unit or label may hold, in ASCII.

@@ -1,6 +1,5 @@
 """Fixtures shared by every test folder (helpers to import live in tests/landscapes.py)."""
 import pytest
-
 from landscapes import PRESETS, preset_landscape
 
 

@@ -9,7 +9,7 @@ from engine.spec import preset_spec
 PRESETS = ("RO024", "MT00", "DE14", "SE061")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def preset_landscape(region: str, seed: int = 1, n: int = 8):
     return generate(preset_spec(region, seed=seed, n=n))
 

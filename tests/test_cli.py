@@ -99,7 +99,7 @@ def test_external_grids_replace_generated_ones(tmp_path):
     lu = np.full((rows, cols), CODES["arable_land"])
     lu[:, 35:] = CODES["forest"]
     lu[:8, :10] = CODES["artificial_surfaces"]
-    hdr = "ncols {c}\nnrows {r}\nxllcorner 4300000\nyllcorner 2900000\ncellsize 25\nNODATA_value -9999\n".format(c=cols, r=rows)
+    hdr = f"ncols {cols}\nnrows {rows}\nxllcorner 4300000\nyllcorner 2900000\ncellsize 25\nNODATA_value -9999\n"
     (tmp_path / "dem.asc").write_text(hdr + "\n".join(" ".join(f"{v:.2f}" for v in row) for row in dem))
     (tmp_path / "lu.asc").write_text(hdr + "\n".join(" ".join(str(v) for v in row) for row in lu))
     base = {k: 0 for k in CODES}

@@ -16,7 +16,7 @@ def _together(n, fn):
         go.wait()
         try:
             out[i] = fn()
-        except Exception as e:  # noqa: BLE001 - collected for the assertions
+        except Exception as e:
             errors[i] = e
 
     threads = [threading.Thread(target=one, args=(i,)) for i in range(n)]

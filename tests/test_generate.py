@@ -1,13 +1,13 @@
 """Baseline and policy cases: exact shares, only decreases lose cells, patches not pepper."""
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from landscapes import PRESETS, count_neighbours, preset_landscape
 
 from engine.landscape import generate
 from engine.landuse import CODES, KEYS
 from engine.spec import parse_spec
-
-from landscapes import PRESETS, count_neighbours, preset_landscape
 
 
 def counts(lu):

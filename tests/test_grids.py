@@ -2,14 +2,13 @@
 import numpy as np
 import pytest
 import rasterio
+from landscapes import preset_landscape
 from rasterio.warp import transform as gdal_transform
 
 from engine.errors import GridError
 from engine.export import layer, layer_names, write_all
 from engine.grids import Header, laea_forward, parse_ascii, read_grid, to_ascii, write_grid
 from engine.landuse import CODES
-
-from landscapes import preset_landscape
 
 
 @pytest.fixture(scope="module")

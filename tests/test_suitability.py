@@ -1,11 +1,10 @@
 """Suitability as the report defines it (Definitions 1-4, Axioms 1-3)."""
 import numpy as np
 import pytest
+from landscapes import preset_landscape
 
 from engine.spec import CHARACTERISTICS, DIRECTIONS, Plan, preset_spec
 from engine.suitability import K, Suitability, characteristics, developing_centres, slope_degrees
-
-from landscapes import preset_landscape
 
 
 def axiom_1(values, direction):

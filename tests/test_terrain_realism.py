@@ -72,7 +72,7 @@ def spec_of(name: str, n: int):
     )
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def case(name: str, n: int):
     """(landscape, its measures), generated once per session."""
     ls = generate(spec_of(name, n))

@@ -136,7 +136,7 @@ async def get_indicator_map(
     height: int = 760,
     method: str = Query("equal", description="scale division, as for classify"),
     scheme: str | None = Query(None, description="default: PuOr9, BrBG9 for land use"),
-    range: str | None = Query(None, description="low,high"),  # noqa: A002
+    range: str | None = Query(None, description="low,high"),
     step: float | None = None,
     breaks: str | None = Query(None, description="b1,b2,..."),
     centre: float | None = None,

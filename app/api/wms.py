@@ -125,7 +125,7 @@ def exception_report(e: ogc.OGCError, version: str) -> Response:
 def capabilities(request: Request, version: str) -> Response:
     new = version == "1.3.0"
     ns = f"{{{WMS}}}" if new else ""
-    E = lambda parent, tag, attrs=None, text=None: _el(parent, ns + tag, attrs, text)  # noqa: E731
+    E = lambda parent, tag, attrs=None, text=None: _el(parent, ns + tag, attrs, text)
     href = f"{base_of(request)}/wms?"
     root = ET.Element(
         ns + ("WMS_Capabilities" if new else "WMT_MS_Capabilities"),

@@ -110,7 +110,7 @@ def ows_exception(e: EngineError) -> OWSException:
     status = 400 if status == 422 else status  # OGC clients expect 400 for a bad parameter
     field = getattr(e, "field", "") or ""
     code = "InvalidParameterValue" if status < 500 else "NoApplicableCode"
-    key = lambda f: _LOCATOR.get(f.split(".")[0], f.upper())  # noqa: E731
+    key = lambda f: _LOCATOR.get(f.split(".")[0], f.upper())
     problems = getattr(e, "problems", [])  # each in the KVP's words: "STYLE: ..." not "style: ..."
     text = "; ".join(f"{key(f)}: {r}" for f, r in problems) if isinstance(e, InputError) else str(e)
     return OWSException(code, key(field), text, status, headers_for(e))

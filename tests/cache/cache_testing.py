@@ -64,7 +64,7 @@ def run_threads(n, target):
         barrier.wait()
         try:
             results[i] = target(i)
-        except BaseException as exc:  # noqa: BLE001 - collected for the test to look at
+        except BaseException as exc:
             results[i] = exc
 
     threads = [threading.Thread(target=run, args=(i,)) for i in range(n)]

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import pytest
-
 from cache_testing import REDIS_SERVER, RedisServer
 
 

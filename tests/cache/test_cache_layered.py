@@ -1,8 +1,8 @@
 import time
 
 import pytest
-
 from cache_testing import Producer, run_threads
+
 from engine.cache import DiskStore, LayeredCache, MemoryStore, build_cache, cache_key
 
 

@@ -4,8 +4,8 @@ import threading
 import time
 
 import pytest
-
 from cache_testing import Producer, free_port, run_threads
+
 from engine.cache import DiskStore, LayeredCache, MemoryStore, RedisStore, build_cache, cache_key
 
 

@@ -10,9 +10,8 @@ from __future__ import annotations
 import os
 import time
 
-import pytest
-
 import debian_root
+import pytest
 from ops_testing import REDIS_SERVER, ROOT, Redis
 
 #: (test, phase, seconds) of the slow tests, printed at the end of the run

@@ -51,7 +51,7 @@ class Redis:
         self.url = f"redis://127.0.0.1:{self.port}/0"
         self.proc: subprocess.Popen | None = None
 
-    def start(self) -> "Redis":
+    def start(self) -> Redis:
         self.directory.mkdir(parents=True, exist_ok=True)
         self.proc = subprocess.Popen(
             [REDIS_SERVER, "--port", str(self.port), "--bind", "127.0.0.1", "--dir", str(self.directory),
@@ -90,15 +90,15 @@ class App:
                     **{f"SIAT_{k.upper()}": str(v) for k, v in env.items()}}
         self.proc: subprocess.Popen | None = None
 
-    def start(self, timeout: float = 90) -> "App":
+    def start(self, timeout: float = 90) -> App:
         return self.launch().ready(timeout)
 
-    def launch(self) -> "App":
+    def launch(self) -> App:
         self.proc = subprocess.Popen(self.args, cwd=ROOT, env=self.env, stdout=self.log.open("ab"),
                                      stderr=subprocess.STDOUT)
         return self
 
-    def ready(self, timeout: float = 90) -> "App":
+    def ready(self, timeout: float = 90) -> App:
         wait_for(lambda: httpx.get(f"{self.url}/readyz", timeout=2).status_code == 200, timeout,
                  f"siat serve on {self.port}", self.proc, self.log)
         return self
@@ -161,7 +161,7 @@ def decodes(data: bytes, size: tuple[int, int] | None = None) -> bool:
     try:
         img = Image.open(io.BytesIO(data))
         img.load()
-    except Exception:  # noqa: BLE001 - any decoder failure means: not a whole image
+    except Exception:
         return False
     return size is None or img.size == size
 
@@ -173,7 +173,7 @@ def a_view(data: bytes, fmt: str, size: tuple[int, int]) -> str | None:
     try:
         img = Image.open(io.BytesIO(data))
         img.load()
-    except Exception as e:  # noqa: BLE001 - any decoder failure means: not an image
+    except Exception as e:
         return f"not an image: {e}"
     if (img.format, img.size) != (fmt, size):
         return f"{img.format} {img.size}, not {fmt} {size}"

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 import yaml
+from ops_testing import ROOT
 
 from app.settings import Settings
-from ops_testing import ROOT
 
 DOCKER = ROOT / "docker"
 BIN = Path(sys.executable).parent

@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 import httpx
-
 from ops_testing import ROOT, free_port, wait_for
 
 ENTRYPOINT = str(ROOT / "docker" / "entrypoint.sh")

@@ -13,7 +13,6 @@ import httpx
 import numpy as np
 import rasterio
 import zeep
-
 from debian_root import Root, cache_lock, stop
 from ops_testing import ROOT, a_view, free_port, wait_for
 

@@ -21,7 +21,6 @@ from pathlib import Path
 
 import httpx
 import pytest
-
 from debian_root import ENV, Root, cache_lock, clone, in_mount_namespace, stop, system_mounts
 from ops_testing import a_view, children, free_port, wait_for
 

@@ -8,9 +8,9 @@ import kubernetes_validate
 import pytest
 import yaml
 from kubernetes_validate.utils import all_versions, latest_version
+from ops_testing import ROOT
 
 from app.settings import Settings
-from ops_testing import ROOT
 
 K8S = ROOT / "deploy" / "k8s"
 SETTINGS = {f"SIAT_{name.upper()}" for name in Settings.model_fields}

@@ -18,7 +18,6 @@ import time
 
 import httpx
 import pytest
-
 from ops_testing import App, cached_views, cpu_ticks, decodes, wait_for
 
 W, H = 256, 192

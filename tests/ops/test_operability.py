@@ -8,7 +8,6 @@ import time
 
 import httpx
 import pytest
-
 from ops_testing import ROOT, SIAT, App, cached_views, decodes
 
 

@@ -2,8 +2,9 @@
 app/settings.py, and every SIAT_* name it mentions is a setting or a compose variable."""
 import re
 
-from app.settings import Settings
 from ops_testing import ROOT, settings_table
+
+from app.settings import Settings
 
 README = (ROOT / "README.md").read_text()
 OPS = README[README.index("\n## Operations\n"):]

@@ -7,7 +7,6 @@ import time
 
 import httpx
 import pytest
-
 from ops_testing import App, decodes
 
 VIEW = "/api/v1/landscapes/{id}/views/{scenario}.jpg"

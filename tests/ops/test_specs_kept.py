@@ -14,7 +14,6 @@ from pathlib import Path
 import httpx
 import pytest
 import zeep
-
 from ops_testing import App
 
 SHARES = {"arable_land": 50, "forest": 30, "pastures": 10, "artificial_surfaces": 5, "permanent_crops": 0,

@@ -5,7 +5,6 @@ import subprocess
 
 import httpx
 import pytest
-
 from ops_testing import ROOT, SIAT, App, cached_views, decodes
 
 # MT00's three scenarios x two styles x two viewpoints x one size: 12 small views.

@@ -10,7 +10,7 @@ from render_landscapes import make_landscape
 from engine.landscape import Landscape
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))   # tests/: the shared presets helper
-from landscapes import PRESETS, preset_landscape  # noqa: E402
+from landscapes import PRESETS, preset_landscape
 
 
 @pytest.fixture(scope="session")

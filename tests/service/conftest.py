@@ -1,7 +1,6 @@
 """Session-wide servers for the service tests."""
 import httpx
 import pytest
-
 from servers import Server
 
 

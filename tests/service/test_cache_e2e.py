@@ -6,7 +6,6 @@ import threading
 import httpx
 import pytest
 from PIL import Image
-
 from servers import Server
 
 

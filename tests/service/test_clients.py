@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import rasterio
 from rasterio.io import MemoryFile
+from servers import Server
 
 from engine.spec import preset_spec
-from servers import Server
 
 #: GDAL's HTTP reader as QGIS uses it; no directory listing (the API has none).
 VSICURL = {

@@ -8,10 +8,10 @@ import time
 import httpx
 import pytest
 import zeep
+from servers import Server
 from zeep.exceptions import Fault
 
 from engine.spec import MAX_CELL_SCENARIOS, MAX_SCENARIOS, MAX_SPEC_BYTES, preset_spec
-from servers import Server
 
 
 def spec_with(scenarios: int, n: int = 6) -> dict:

@@ -9,6 +9,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 import rasterio
+from landscapes import preset_landscape
 from owslib.wcs import WebCoverageService
 from owslib.wms import WebMapService
 from PIL import Image
@@ -16,7 +17,6 @@ from rasterio.io import MemoryFile
 
 from engine import geo
 from engine.spec import preset_spec
-from landscapes import preset_landscape
 
 OGC_NS = "{http://www.opengis.net/ogc}"
 OWS20 = "{http://www.opengis.net/ows/2.0}"

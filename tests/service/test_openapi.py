@@ -1,5 +1,6 @@
 """openapi/openapi.json is the app's own, and schemathesis finds no server error in it."""
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from schemathesis.checks import not_a_server_error
 
 from app.openapi import DEFAULT, text

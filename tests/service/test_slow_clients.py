@@ -7,7 +7,6 @@ import time
 
 import httpx
 import pytest
-
 from servers import Server
 
 TIMEOUT = 2.0  # SIAT_HEADER_TIMEOUT_S and SIAT_BODY_TIMEOUT_S of this server

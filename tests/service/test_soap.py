@@ -4,8 +4,8 @@ import io
 import httpx
 import pytest
 import zeep
-from PIL import Image
 from landscapes import preset_landscape
+from PIL import Image
 from zeep.exceptions import Fault
 
 from engine.render import ViewParams, render_view

@@ -9,7 +9,6 @@ import os
 import uuid
 
 import pytest
-
 from specstore_testing import PG_BIN, Postgres
 
 

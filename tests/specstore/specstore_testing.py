@@ -60,7 +60,7 @@ class Postgres:
     def _as_user(self) -> dict:
         return {"user": self.user.pw_uid, "group": self.user.pw_gid, "extra_groups": []} if self.user else {}
 
-    def start(self) -> "Postgres":
+    def start(self) -> Postgres:
         log = (self.directory / "postgres.log").open("ab")
         self.proc = subprocess.Popen(
             [str(PG_BIN / "postgres"), "-D", str(self.data), "-p", str(self.port), "-k", str(self.directory),
@@ -75,7 +75,7 @@ class Postgres:
                 import psycopg
                 psycopg.connect(self.url(), connect_timeout=1).close()
                 return self
-            except Exception:  # noqa: BLE001 - starting up: not accepting connections yet
+            except Exception:
                 time.sleep(0.1)
         raise RuntimeError("postgres: not ready within 30 s")
 

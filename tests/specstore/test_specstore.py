@@ -146,7 +146,7 @@ def test_concurrent_threads_share_one_store(store_url):
                 ident = f"t{i % 30}-{k % 2}"
                 store.put(ident, spec_bytes(ident))
                 assert store.get(ident) == spec_bytes(ident)
-        except Exception as e:  # noqa: BLE001 - collected, reported below
+        except Exception as e:
             errors.append(e)
 
     threads = [threading.Thread(target=put_many, args=(k,)) for k in range(6)]

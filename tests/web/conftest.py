@@ -2,7 +2,6 @@
 
 import httpx
 import pytest
-
 from web_testing import Browser, chromium_available, load_server_class
 
 

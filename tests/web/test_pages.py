@@ -10,7 +10,6 @@ from urllib.parse import parse_qs, urlsplit
 import numpy as np
 import pytest
 from PIL import Image
-
 from web_testing import DESKTOP, PHONE, watch
 
 CSV = (
@@ -98,7 +97,7 @@ def test_matrix_has_one_cell_per_indicator_and_region_and_reorders(page, web_ser
         )
     )
     assert pairs == {f"{i['id']}|{r['region']}" for i in doc["indicators"] for r in doc["regions"]}
-    heads = lambda: page.page.eval_on_selector_all("th.col-head", "els => els.map(e => e.dataset.region)")  # noqa: E731
+    heads = lambda: page.page.eval_on_selector_all("th.col-head", "els => els.map(e => e.dataset.region)")
     assert heads() == sorted(r["region"] for r in doc["regions"])  # alphabetical: DE, MT, RO, SE
     page.page.select_option("#order", "north_south")
     north_south = sorted(doc["regions"], key=lambda r: (-r["y"], r["region"]))
@@ -173,7 +172,7 @@ def test_scene_switches_change_the_image(page, web_server):
     page.page.goto(web_server.url + "/scene?landscape=DE14")
     first = view_loaded(page)
     assert "/landscapes/DE14/views/baseline.jpg" in first and "style=realistic" in first
-    shot = lambda: pixels(page.page.locator("#view-img").screenshot())  # noqa: E731
+    shot = lambda: pixels(page.page.locator("#view-img").screenshot())
     realistic = shot()
     page.page.click("#style-switch")
     schematic_url = view_with(page, "style=schematic")
@@ -305,7 +304,7 @@ def test_landscape_map_layers_and_the_spatial_comparator(page, web_server):
     page.page.goto(web_server.url + "/map?landscape=DE14&layer=baseline")
     first = map_loaded(page)
     assert "/api/v1/landscapes/DE14/maps/baseline.png" in first
-    shot = lambda: pixels(page.page.locator("#map").screenshot())  # noqa: E731
+    shot = lambda: pixels(page.page.locator("#map").screenshot())
     land_use = shot()
     page.page.select_option("#layer", "CAP209-changes")
     page.page.wait_for_function(
