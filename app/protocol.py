@@ -71,7 +71,7 @@ class TimedH11Protocol(H11Protocol):
         limit = self._limits[phase]
         cycle = self.cycle if phase == "body" else None
         where = f" ({cycle.scope['method']} {cycle.scope['path']})" if cycle is not None else ""
-        client = "%s:%d" % self.client if self.client else "a client"
+        client = "{}:{:d}".format(*self.client) if self.client else "a client"
         log.warning("request %s from %s not complete within %g s%s: 408, connection closed",
                     phase, client, limit, where)
         if cycle is not None:

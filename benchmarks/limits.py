@@ -63,7 +63,7 @@ def start(tmp: str, **env) -> tuple[subprocess.Popen, str]:
             return proc, url
         except httpx.HTTPError:
             if proc.poll() is not None:
-                raise SystemExit("benchmarks/limits.py: the server did not start")
+                raise SystemExit("benchmarks/limits.py: the server did not start") from None
             time.sleep(0.05)
 
 

@@ -74,7 +74,7 @@ def start_server(cache_dir: str, log_path: str, **env) -> tuple[subprocess.Popen
             return proc, url, t0, time.perf_counter() - t0
         except httpx.HTTPError:
             if proc.poll() is not None:
-                raise RuntimeError(f"server did not start: {Path(log_path).read_text()[-2000:]}")
+                raise RuntimeError(f"server did not start: {Path(log_path).read_text()[-2000:]}") from None
             time.sleep(0.01)
 
 

@@ -251,7 +251,7 @@ def legend_of(ls, name: str):
         "land-use",
         "Land use",
         "the report's land-use colours",
-        tuple("#%02x%02x%02x" % lu.rgb for lu in LAND_USES),
+        tuple("#{:02x}{:02x}{:02x}".format(*lu.rgb) for lu in LAND_USES),
         tuple(lu.label for lu in LAND_USES),
     )
     return scheme, [Row(c, t) for c, t in zip(scheme.colours, scheme.labels)], f"Land use, {name}", None

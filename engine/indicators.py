@@ -399,7 +399,7 @@ def land_use_table(landscapes: list[tuple[str, object]]) -> Table:
         for i, lu in LAND_USE_IDS.items()
     }
     values = []
-    for region, (ident, spec) in sorted(chosen.items()):
+    for region, (_ident, spec) in sorted(chosen.items()):
         shares = Plan(spec).shares
         for scenario in [s for s in shares if s != "baseline"]:
             for i, lu in LAND_USE_IDS.items():

@@ -243,14 +243,14 @@ def get_scenes(request: Request) -> dict:
                 "indicator": f"LU{lu.code}",
                 "key": lu.key,
                 "label": lu.label,
-                "rgb": "#%02X%02X%02X" % style.legend_rgb[lu.code],
+                "rgb": "#{:02X}{:02X}{:02X}".format(*style.legend_rgb[lu.code]),
             }
             for lu in LAND_USES
         ]
         for name, style in STYLES.items()
     }
     legend["map"] = [
-        {"indicator": f"LU{lu.code}", "key": lu.key, "label": lu.label, "rgb": "#%02X%02X%02X" % lu.rgb}
+        {"indicator": f"LU{lu.code}", "key": lu.key, "label": lu.label, "rgb": "#{:02X}{:02X}{:02X}".format(*lu.rgb)}
         for lu in LAND_USES
     ]
     return {"scenes": scenes, "legends": legend, "land_use_indicators": sorted(LAND_USE_IDS)}

@@ -92,7 +92,7 @@ def _landscape_info(s, ident: str, layer: str, land_use: str | None, block: int)
         "cellsize": ls.cellsize,
         "crs": "landscape-local metres from the lower-left corner (EPSG:3035 offsets in the grids' header)",
         "land_uses": [
-            {"key": lu.key, "code": lu.code, "label": lu.label, "rgb": "#%02X%02X%02X" % lu.rgb}
+            {"key": lu.key, "code": lu.code, "label": lu.label, "rgb": "#{:02X}{:02X}{:02X}".format(*lu.rgb)}
             for lu in LAND_USES
         ],
     }
