@@ -57,15 +57,16 @@ def request(fields: dict) -> None:
     """The request line: ``{"ts", "level": "info", "logger": "siat", "msg": "request", **fields}``,
     as JsonFormatter writes it, without a log record where only configure()'s handler listens."""
     handler = _json_handler
-    if handler is None or logging.root.handlers != [handler] or log.handlers or not log.isEnabledFor(logging.INFO):
+    if (handler is None or logging.root.handlers != [handler] or log.handlers
+            or not log.isEnabledFor(logging.INFO)):
         log.info("request", extra={"fields": fields})
         return
     now = time.time()
     second = int(now)
     if second != _second[0]:
         _second[:] = [second, time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(second))]
-    line = _encode({"ts": f"{_second[1]}.{int((now - second) * 1000):03d}Z", "level": "info", "logger": "siat",
-                    "msg": "request", **fields})
+    line = _encode({"ts": f"{_second[1]}.{int((now - second) * 1000):03d}Z", "level": "info",
+                    "logger": "siat", "msg": "request", **fields})
     with handler.lock:
         try:
             handler.stream.write(line + "\n")

@@ -65,7 +65,8 @@ class RequestContext:
         if metrics is not None:
             metrics.observe_request(template, scope["method"], status["code"], ms / 1e3)
         logs.request({"request_id": rid, "method": scope["method"], "path": scope["path"], "route": template,
-                      "status": status["code"], "ms": round(ms, 2), "cache": status["cache"], "pid": os.getpid()})
+                      "status": status["code"], "ms": round(ms, 2), "cache": status["cache"],
+                      "pid": os.getpid()})
 
 
 class HeadAsGet:

@@ -196,7 +196,8 @@ def throughput(rounds: int) -> None:
     rate = {w: [8 / s for s in walls[w]] for w in ways}
     print(json.dumps({"name": "throughput_8_uncached_views_1024x768",
                       "views_per_s": round(statistics.median(rate["now"]), 2),
-                      "min_views_per_s": round(min(rate["now"]), 2), "max_views_per_s": round(max(rate["now"]), 2),
+                      "min_views_per_s": round(min(rate["now"]), 2),
+                      "max_views_per_s": round(max(rate["now"]), 2),
                       "peer_views_per_s": round(statistics.median(rate["in_gl_job"]), 2),
                       "ratio_to_scene_in_gl_job": round(statistics.median(rate["now"])
                                                         / statistics.median(rate["in_gl_job"]), 2),
@@ -214,7 +215,8 @@ def new_view(params: ViewParams, i: int) -> ViewParams:
     return params.model_copy(update={
         "yaw": float(rng.uniform(0, 360)), "pitch": float(rng.uniform(12, 35)),
         "distance": float(rng.uniform(3500, 6500)),
-        "datetime": f"2025-{4 + int(rng.integers(0, 6)):02d}-{day:02d}T{hour:02d}:{int(rng.integers(0, 60)):02d}:00"})
+        "datetime": f"2025-{4 + int(rng.integers(0, 6)):02d}-{day:02d}"
+                    f"T{hour:02d}:{int(rng.integers(0, 60)):02d}:00"})
 
 
 def views(landscape, scenario: str, runs: int) -> dict:
@@ -238,7 +240,8 @@ def views(landscape, scenario: str, runs: int) -> dict:
                 for kind in ("repeated", "new"):
                     medians[f"{name}_{kind}"] = emit(f"{name}_{kind}", wall[kind], cpu[kind], **budget)
         closeup = ViewParams(style=style, pitch=12, distance=900)
-        emit(f"view_{style}_1024x768_closeup", timed(lambda i=0: render_view(landscape, scenario, closeup), runs))
+        emit(f"view_{style}_1024x768_closeup",
+             timed(lambda i=0: render_view(landscape, scenario, closeup), runs))
     return medians
 
 
@@ -247,7 +250,8 @@ def antialiasing_edges(landscape, scenario: str) -> None:
         params = ViewParams(style=style, antialias=False)
         raw = render_pixels(landscape, scenario, params)[0]
         smooth = render_pixels(landscape, scenario, params.model_copy(update={"antialias": True}))[0]
-        double = render_pixels(landscape, scenario, params.model_copy(update={"width": 2048, "height": 1536}))[0]
+        double = render_pixels(landscape, scenario,
+                               params.model_copy(update={"width": 2048, "height": 1536}))[0]
         print(json.dumps({"name": f"antialiasing_edges_{style}_1024x768",
                           "intermediate_share": edge_shares(raw, smooth, double)}), flush=True)
 
@@ -280,7 +284,8 @@ class Pyvista:
         pl.add_mesh(terrain, scalars="rgb", rgb=True)
         pl.add_mesh(forest, color=(0.15, 0.3, 0.12))
         pl.set_background((0.74, 0.82, 0.90))
-        pl.camera.position, pl.camera.focal_point, pl.camera.up = tuple(cam.eye), tuple(cam.poi), tuple(cam.up)
+        pl.camera.position, pl.camera.focal_point = tuple(cam.eye), tuple(cam.poi)
+        pl.camera.up = tuple(cam.up)
         pl.camera.view_angle = params.aov
         pl.camera.clipping_range = (cam.near, cam.far)
         self.quality, self.trees = params.quality, len(trees)

@@ -43,8 +43,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def spread(values: list[float], unit: str = "ms", digits: int = 1) -> dict:
-    return {f"median_{unit}": round(statistics.median(values), digits), f"min_{unit}": round(min(values), digits),
-            f"max_{unit}": round(max(values), digits), "runs": len(values)}
+    return {f"median_{unit}": round(statistics.median(values), digits),
+            f"min_{unit}": round(min(values), digits), f"max_{unit}": round(max(values), digits),
+            "runs": len(values)}
 
 
 def emit(name: str, **fields) -> None:
@@ -131,7 +132,8 @@ def cold_starts(tmp: str, runs: int) -> None:
     for i in range(runs):
         for kind in (("truly_cold", "warm_mesa") if i % 2 else ("warm_mesa", "truly_cold")):
             mesa = os.path.join(tmp, f"mesa-{i}") if kind == "truly_cold" else warm_mesa
-            proc, url, t0, serving = start_server(os.path.join(tmp, f"{kind}{i}"), os.path.join(tmp, f"{kind}{i}.log"),
+            proc, url, t0, serving = start_server(os.path.join(tmp, f"{kind}{i}"),
+                                                  os.path.join(tmp, f"{kind}{i}.log"),
                                                   MESA_SHADER_CACHE_DIR=mesa)
             first = httpx.get(url + FIRST_VIEW, timeout=120)
             found[kind][0].append((time.perf_counter() - t0) * 1e3)
@@ -140,10 +142,12 @@ def cold_starts(tmp: str, runs: int) -> None:
             assert first.status_code == 200, first.text
             stop(proc)
     for kind, (views, serving, cpu) in found.items():
-        emit(f"cold_start_first_view_{kind}", **spread(views), serving_ms=round(statistics.median(serving), 1),
+        emit(f"cold_start_first_view_{kind}", **spread(views),
+             serving_ms=round(statistics.median(serving), 1),
              server_cpu_ms=round(statistics.median(cpu), 1),
              budget_ms=2000.0 if kind == "truly_cold" else None,
-             mesa_shader_cache="a new directory per start" if kind == "truly_cold" else "filled by an earlier start")
+             mesa_shader_cache=("a new directory per start" if kind == "truly_cold"
+                                else "filled by an earlier start"))
 
 
 def hits(tmp: str, rounds: int, seconds: int) -> None:
@@ -179,7 +183,8 @@ def hits(tmp: str, rounds: int, seconds: int) -> None:
         lines = sum(1 for _ in open(os.path.join(tmp, "default.log"), "rb"))
         for label, name in (("default", "rest_view_hit"), ("quiet", "rest_view_hit_quiet")):
             emit(name, p50_ms=round(latency[label], 3), p50_runs=500, bytes=len(body),
-                 logging="a JSON line per request, to a file" if label == "default" else "SIAT_LOG_LEVEL=warning",
+                 logging=("a JSON line per request, to a file" if label == "default"
+                          else "SIAT_LOG_LEVEL=warning"),
                  **spread(rps[label], "requests_per_s", 0),
                  ratio_to_bare=round(statistics.median(rps[label]) / bare_median, 2),
                  budget_ms=3.0, budget_ratio=0.85 if label == "default" else None,

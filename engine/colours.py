@@ -92,7 +92,8 @@ def _brewer(name: str) -> tuple[str, ...]:
     scheme, k = name.rsplit("_", 1)
     for kind in ("Diverging", "Qualitative"):
         if scheme in _colorbrewer()[kind]:
-            return tuple("#{:02X}{:02X}{:02X}".format(*rgb) for rgb in _colorbrewer()[kind][scheme][k]["Colors"])
+            return tuple("#{:02X}{:02X}{:02X}".format(*rgb)
+                         for rgb in _colorbrewer()[kind][scheme][k]["Colors"])
     raise KeyError(name)
 
 

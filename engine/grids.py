@@ -27,7 +27,8 @@ GRIDS_VERSION = "2"  # 2: the GeoTIFF holds the .asc's values (DEM rounded to 0.
 
 #: OGC WKT 1 of EPSG:3035 with its authority codes, so that GDAL recognises the CRS.
 PRJ_WKT = (
-    'PROJCS["ETRS89-extended / LAEA Europe",GEOGCS["ETRS89",DATUM["European_Terrestrial_Reference_System_1989",'
+    'PROJCS["ETRS89-extended / LAEA Europe",GEOGCS["ETRS89",'
+    'DATUM["European_Terrestrial_Reference_System_1989",'
     'SPHEROID["GRS 1980",6378137,298.257222101,AUTHORITY["EPSG","7019"]],AUTHORITY["EPSG","6258"]],'
     'PRIMEM["Greenwich",0,AUTHORITY["EPSG","8901"]],UNIT["degree",0.0174532925199433,AUTHORITY["EPSG","9122"]],'
     'AUTHORITY["EPSG","4258"]],PROJECTION["Lambert_Azimuthal_Equal_Area"],PARAMETER["latitude_of_center",52],'
@@ -111,7 +112,8 @@ def stored_values(values: np.ndarray, header: Header, decimals: int | None) -> n
     return np.where(np.isnan(rounded), header.nodata, rounded)
 
 
-def write_grid(path: str | os.PathLike, values: np.ndarray, header: Header, decimals: int | None = None) -> Path:
+def write_grid(path: str | os.PathLike, values: np.ndarray, header: Header,
+               decimals: int | None = None) -> Path:
     """Write ``path`` (.asc) and its ``.prj``; each atomically (temp file, then rename)."""
     path = Path(path)
     atomic_write(path, to_ascii(values, header, decimals))

@@ -130,7 +130,8 @@ class SQLiteSpecStore:
         with self._lock:
             try:
                 rows = self._db.execute(f"SELECT id FROM {TABLE} WHERE id LIKE ? ESCAPE '\\' "
-                                        "ORDER BY created_at DESC, id LIMIT ?", (_like(prefix), limit)).fetchall()
+                                        "ORDER BY created_at DESC, id LIMIT ?",
+                                        (_like(prefix), limit)).fetchall()
             except sqlite3.Error as e:
                 raise SpecStoreUnavailable(f"spec store {self.path}: {e}") from None
         return [r[0] for r in rows]

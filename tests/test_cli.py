@@ -39,7 +39,8 @@ def test_generate_each_preset_writes_exact_grids(tmp_path, region):
         with rasterio.open(tmp_path / f"{scenario}.asc") as ds:
             data = ds.read(1)
         got = {k: int(np.count_nonzero(data == c)) for k, c in CODES.items()}
-        assert got == report["scenarios"][scenario]["requested_cells"] == report["scenarios"][scenario]["realized_cells"]
+        assert (got == report["scenarios"][scenario]["requested_cells"]
+                == report["scenarios"][scenario]["realized_cells"])
 
 
 def test_two_processes_write_identical_files(tmp_path):
@@ -52,9 +53,10 @@ def test_two_processes_write_identical_files(tmp_path):
 def test_spec_file_and_overrides(tmp_path):
     spec = {"region": "X1", "name": "hand-written", "n": 6, "seed": 2,
             "elevation": {"lowland": 1.0},
-            "scenarios": {"baseline": {"arable_land": 50, "forest": 30, "pastures": 20, "artificial_surfaces": 0,
-                                       "permanent_crops": 0, "open_spaces": 0, "water_bodies": 0,
-                                       "semi_natural_vegetation": 0, "shrubs_herbaceous": 0}}}
+            "scenarios": {"baseline": {"arable_land": 50, "forest": 30, "pastures": 20,
+                                       "artificial_surfaces": 0, "permanent_crops": 0, "open_spaces": 0,
+                                       "water_bodies": 0, "semi_natural_vegetation": 0,
+                                       "shrubs_herbaceous": 0}}}
     f = tmp_path / "spec.json"
     f.write_text(json.dumps(spec))
     r = run("generate", "--spec", str(f), "--n", "5", "--out", str(tmp_path / "o"))
@@ -99,7 +101,8 @@ def test_external_grids_replace_generated_ones(tmp_path):
     lu = np.full((rows, cols), CODES["arable_land"])
     lu[:, 35:] = CODES["forest"]
     lu[:8, :10] = CODES["artificial_surfaces"]
-    hdr = f"ncols {cols}\nnrows {rows}\nxllcorner 4300000\nyllcorner 2900000\ncellsize 25\nNODATA_value -9999\n"
+    hdr = (f"ncols {cols}\nnrows {rows}\nxllcorner 4300000\nyllcorner 2900000\n"
+           "cellsize 25\nNODATA_value -9999\n")
     (tmp_path / "dem.asc").write_text(hdr + "\n".join(" ".join(f"{v:.2f}" for v in row) for row in dem))
     (tmp_path / "lu.asc").write_text(hdr + "\n".join(" ".join(str(v) for v in row) for row in lu))
     base = {k: 0 for k in CODES}
@@ -118,11 +121,13 @@ def test_external_grids_replace_generated_ones(tmp_path):
         p1 = ds.read(1)
     assert np.count_nonzero(p1 == CODES["shrubs_herbaceous"]) == 120  # 6 % of 2000
     changed = p1 != lu
-    assert set(np.unique(lu[changed])) <= {CODES["arable_land"], CODES["forest"], CODES["artificial_surfaces"]}
+    assert set(np.unique(lu[changed])) <= {CODES["arable_land"], CODES["forest"],
+                                           CODES["artificial_surfaces"]}
 
 
 def test_external_grid_errors(tmp_path):
-    (tmp_path / "lu.asc").write_text("ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 20\n1 2 3\n4 5 6\n7 8 42\n")
+    (tmp_path / "lu.asc").write_text("ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 20\n"
+                                     "1 2 3\n4 5 6\n7 8 42\n")
     (tmp_path / "s.json").write_text(json.dumps({"region": "E", "elevation": {"hills": 1},
                                                  "scenarios": {"baseline": {}}}))
     r = run("generate", "--spec", str(tmp_path / "s.json"), "--landuse", str(tmp_path / "lu.asc"),
@@ -160,9 +165,11 @@ def test_output_and_input_paths_that_cannot_work_are_clear_errors_before_any_wor
     (tmp_path / "afile").write_text("x")
     cases = [
         (["generate", "--region", "MT00", "--n", "5", "--out", str(tmp_path / "afile")], "not a directory"),
-        (["generate", "--region", "MT00", "--n", "5", "--out", str(tmp_path / "afile" / "sub")], "cannot create"),
+        (["generate", "--region", "MT00", "--n", "5", "--out", str(tmp_path / "afile" / "sub")],
+         "cannot create"),
         (["generate", "--spec", str(tmp_path), "--out", str(tmp_path / "o")], "--spec"),
-        (["render", "--region", "MT00", "--n", "5", "--out", str(tmp_path / "afile" / "v.png")], "not a directory"),
+        (["render", "--region", "MT00", "--n", "5", "--out", str(tmp_path / "afile" / "v.png")],
+         "not a directory"),
         (["generate", "--region", "MT00", "--seeds", ",", "--out", str(tmp_path / "o")], "--seeds"),
     ]
     for args, words in cases:
@@ -172,7 +179,8 @@ def test_output_and_input_paths_that_cannot_work_are_clear_errors_before_any_wor
 
 def _grid_text(values, fmt="{:.2f}") -> str:
     rows, cols = values.shape
-    head = f"ncols {cols}\nnrows {rows}\nxllcorner 4300000\nyllcorner 2900000\ncellsize 20\nNODATA_value -9999\n"
+    head = (f"ncols {cols}\nnrows {rows}\nxllcorner 4300000\nyllcorner 2900000\n"
+            "cellsize 20\nNODATA_value -9999\n")
     return head + "\n".join(" ".join(fmt.format(v) for v in row) for row in values)
 
 
@@ -189,7 +197,8 @@ def test_external_dem_must_be_finite_metres_in_epsg_3035(tmp_path):
             (tmp_path / "dem.prj").unlink(missing_ok=True)
         else:
             (tmp_path / "dem.prj").write_text(prj)
-        return run("generate", "--spec", str(spec), "--dem", str(tmp_path / "dem.asc"), "--out", str(tmp_path / "o"))
+        return run("generate", "--spec", str(spec), "--dem", str(tmp_path / "dem.asc"),
+                   "--out", str(tmp_path / "o"))
 
     bad = dem.copy()
     bad[3, 4] = np.inf

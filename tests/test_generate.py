@@ -55,7 +55,8 @@ def test_presets_policy_changes_only_what_the_policy_changes(region):
 def test_abandoned_arable_becomes_shrubs_in_de14():
     """The report's figure 12: in DE14's policy case arable land is taken by shrubs."""
     t = preset_landscape("DE14").scenarios["CAP209"].transitions
-    assert t["arable_land"]["shrubs_herbaceous"] == preset_landscape("DE14").scenarios["CAP209"].requested_cells["shrubs_herbaceous"]
+    assert (t["arable_land"]["shrubs_herbaceous"]
+            == preset_landscape("DE14").scenarios["CAP209"].requested_cells["shrubs_herbaceous"])
 
 
 def test_rule_breaks_are_warnings_and_shares_still_met():
@@ -91,9 +92,10 @@ def test_water_on_low_ground_forest_below_tree_line():
 def test_open_spaces_above_tree_line():
     data = {"region": "ALP", "n": 7, "seed": 3, "tree_line": 2000,
             "elevation": {"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3},
-            "scenarios": {"baseline": {"forest": 30, "open_spaces": 25, "pastures": 25, "shrubs_herbaceous": 10,
-                                       "artificial_surfaces": 3, "arable_land": 4, "water_bodies": 1,
-                                       "permanent_crops": 0, "semi_natural_vegetation": 2}}}
+            "scenarios": {"baseline": {"forest": 30, "open_spaces": 25, "pastures": 25,
+                                       "shrubs_herbaceous": 10, "artificial_surfaces": 3, "arable_land": 4,
+                                       "water_bodies": 1, "permanent_crops": 0,
+                                       "semi_natural_vegetation": 2}}}
     ls = generate(parse_spec(data))
     lu, dem = ls.baseline.landuse, ls.dem
     open_z = dem[lu == CODES["open_spaces"]]
@@ -134,7 +136,8 @@ def test_any_valid_spec_meets_shares_exactly(base, policy, seed, n):
 
 def test_sub_land_uses_inside_their_land_use():
     ha = {"soft_wheat": 900, "barley": 300, "grain_maize": 300, "gras_and_grazings": 600, "wine": 100,
-          "conifer": 800, "broadleaved": 400, "mixed_forest": 200, "artificial_surfaces": 200, "water_bodies": 50}
+          "conifer": 800, "broadleaved": 400, "mixed_forest": 200, "artificial_surfaces": 200,
+          "water_bodies": 50}
     data = {"region": "HA", "n": 7, "seed": 2, "elevation": {"hills": 1.0},
             "scenarios": {"baseline": ha}}
     ls = generate(parse_spec(data))
@@ -158,7 +161,8 @@ def test_a_policy_changes_sub_land_uses_on_the_fewest_cells(policy):
     sub-shares leave no room for it: no assignment could keep more (per land use and type, at
     most min(cells that had it, cells the policy gives it))."""
     ha = {"soft_wheat": 900, "barley": 300, "grain_maize": 300, "gras_and_grazings": 600,
-          "conifer": 800, "broadleaved": 400, "mixed_forest": 200, "artificial_surfaces": 200, "water_bodies": 50}
+          "conifer": 800, "broadleaved": 400, "mixed_forest": 200, "artificial_surfaces": 200,
+          "water_bodies": 50}
     data = {"region": "HA", "n": 7, "seed": 5, "elevation": {"hills": 1.0},
             "scenarios": {"baseline": ha, "P": {**ha, **policy}}}
     ls = generate(parse_spec(data))

@@ -28,7 +28,8 @@ def test_every_layer_opens_in_gdal_with_shape_transform_dtype_values(written):
             assert ds.driver == "AAIGrid"
             assert (ds.height, ds.width) == (rows, cols)
             assert ds.transform.a == ls.cellsize and ds.transform.e == -ls.cellsize
-            assert ds.transform.c == pytest.approx(ls.xll) and ds.transform.f == pytest.approx(ls.yll + rows * ls.cellsize)
+            assert (ds.transform.c == pytest.approx(ls.xll)
+                    and ds.transform.f == pytest.approx(ls.yll + rows * ls.cellsize))
             assert ds.crs.to_epsg() == 3035
             assert ds.nodata == -9999
             data = ds.read(1)
@@ -82,7 +83,8 @@ def test_reader_accepts_xllcenter():
     ("nrows 3\nxllcorner 0\nyllcorner 0\ncellsize 20\n1 2 3\n", "grid.header", "missing ncols"),
     ("ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 20\n1 2 3\n", "grid.values", "expected 3 x 3"),
     ("ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize -5\n" + "1 2 3\n" * 3, "grid.cellsize", "> 0"),
-    ("ncols 3\nnrows 3\nxllcorner zero\nyllcorner 0\ncellsize 5\n" + "1 2 3\n" * 3, "grid.xllcorner", "not a number"),
+    ("ncols 3\nnrows 3\nxllcorner zero\nyllcorner 0\ncellsize 5\n" + "1 2 3\n" * 3, "grid.xllcorner",
+     "not a number"),
     ("ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 5\n" + "1 a 3\n" * 3, "grid.values", "numbers"),
 ])
 def test_bad_grids_name_field_and_rule(text, field, words):

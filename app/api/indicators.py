@@ -250,7 +250,8 @@ def get_scenes(request: Request) -> dict:
         for name, style in STYLES.items()
     }
     legend["map"] = [
-        {"indicator": f"LU{lu.code}", "key": lu.key, "label": lu.label, "rgb": "#{:02X}{:02X}{:02X}".format(*lu.rgb)}
+        {"indicator": f"LU{lu.code}", "key": lu.key, "label": lu.label,
+         "rgb": "#{:02X}{:02X}{:02X}".format(*lu.rgb)}
         for lu in LAND_USES
     ]
     return {"scenes": scenes, "legends": legend, "land_use_indicators": sorted(LAND_USE_IDS)}

@@ -216,8 +216,10 @@ def settings_table() -> str:
     from app.settings import Settings
     rows = ["| variable | default | valid | meaning |", "|---|---|---|---|"]
     for name, field in Settings.model_fields.items():
-        default = "none" if field.default is None else str(field.default).lower() if isinstance(
-            field.default, bool) else ",".join(field.default) if isinstance(field.default, list) else str(field.default)
+        default = ("none" if field.default is None
+                   else str(field.default).lower() if isinstance(field.default, bool)
+                   else ",".join(field.default) if isinstance(field.default, list)
+                   else str(field.default))
         bounds = []
         for m in field.metadata:
             for attr, sign in (("ge", ">="), ("gt", ">"), ("le", "<=")):
@@ -225,7 +227,8 @@ def settings_table() -> str:
                     bounds.append(f"{sign} {getattr(m, attr)}")
         meaning = field.description or _MEANINGS.get(name, "(no description in app/settings.py)")
         rows.append(f"| `SIAT_{name.upper()}` | `{default}` | {', '.join(bounds)} | {meaning} |")
-    rows.append("| `SIAT_WORKERS` | `1` (image: `2`) | >= 1 | worker processes of `siat serve` (its `--workers`) |")
+    rows.append("| `SIAT_WORKERS` | `1` (image: `2`) | >= 1 | "
+                "worker processes of `siat serve` (its `--workers`) |")
     return "\n".join(rows)
 
 

@@ -40,7 +40,8 @@ def siat_env(service: dict) -> dict[str, str]:
 
 
 def test_dockerfile_passes_hadolint():
-    r = subprocess.run([tool("hadolint"), "--no-color", str(DOCKER / "Dockerfile")], capture_output=True, text=True)
+    r = subprocess.run([tool("hadolint"), "--no-color", str(DOCKER / "Dockerfile")],
+                       capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
 
 
@@ -128,7 +129,8 @@ def test_nginx_proxies_to_the_api_replicas():
     read_timeout = int(re.search(r"proxy_read_timeout (\d+)s;", conf).group(1))
     assert read_timeout > Settings().render_timeout_s  # the service answers 503 first
     nginx = c["services"]["nginx"]
-    assert any(v.endswith(":/etc/nginx/nginx.conf:ro") and v.startswith("./nginx.conf") for v in nginx["volumes"])
+    assert any(v.endswith(":/etc/nginx/nginx.conf:ro") and v.startswith("./nginx.conf")
+               for v in nginx["volumes"])
     assert nginx["ports"] and nginx["ports"][0].endswith(":80") and "listen 80;" in conf
     assert "/nginx-health" in " ".join(nginx["healthcheck"]["test"]) and "location = /nginx-health" in conf
 

@@ -29,7 +29,8 @@ def test_serve_healthcheck_and_sigterm(tmp_path):
     proc = subprocess.Popen([ENTRYPOINT, "serve"], cwd=ROOT, stdout=log.open("wb"), stderr=subprocess.STDOUT,
                             env=env(tmp_path, SIAT_PORT=str(port), SIAT_WORKERS="2", SIAT_HOST="127.0.0.1"))
     try:
-        wait_for(lambda: httpx.get(f"http://127.0.0.1:{port}/readyz").status_code == 200, 90, "serve", proc, log)
+        wait_for(lambda: httpx.get(f"http://127.0.0.1:{port}/readyz").status_code == 200,
+                 90, "serve", proc, log)
         assert b"app.cli" in Path(f"/proc/{proc.pid}/cmdline").read_bytes()  # exec'd: siat gets the signals
         assert run(tmp_path, "healthcheck", SIAT_PORT=str(port)).returncode == 0
         assert (tmp_path / "cache" / "views").is_dir()
@@ -37,7 +38,8 @@ def test_serve_healthcheck_and_sigterm(tmp_path):
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(40) == 0
     down = run(tmp_path, "healthcheck", SIAT_PORT=str(port))
-    assert down.returncode == 1 and f"127.0.0.1:{port}/healthz" in down.stderr and "Traceback" not in down.stderr
+    assert (down.returncode == 1 and f"127.0.0.1:{port}/healthz" in down.stderr
+            and "Traceback" not in down.stderr)
 
 
 def test_warm_as_a_one_off(tmp_path):
@@ -52,8 +54,9 @@ def test_unwritable_cache_dir_is_one_clear_line(tmp_path):
     for cmd in ("serve", "warm"):
         r = run(tmp_path, cmd, SIAT_CACHE_DIR=str(tmp_path / "file" / "cache"))
         assert r.returncode == 73
-        assert r.stderr.strip() == (f"siat-entrypoint: SIAT_CACHE_DIR={tmp_path}/file/cache is not writable by "
-                                    f"uid {os.getuid()}: mount a volume it may write, or set SIAT_CACHE_DIR")
+        assert r.stderr.strip() == (f"siat-entrypoint: SIAT_CACHE_DIR={tmp_path}/file/cache is not writable "
+                                    f"by uid {os.getuid()}: mount a volume it may write, "
+                                    "or set SIAT_CACHE_DIR")
 
 
 def test_options_go_to_serve_other_commands_through(tmp_path):

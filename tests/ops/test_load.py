@@ -166,7 +166,8 @@ def test_redis_killed_and_restarted_mid_load(two_workers, redis):
 
 
 def test_worker_sigkilled_mid_render(tmp_path, redis):
-    # a short render timeout: the dead worker's Redis render locks expire in 2 x 10 s (and nothing waits on them longer)
+    # a short render timeout: the dead worker's Redis render locks expire in 2 x 10 s
+    # (and nothing waits on them longer)
     server = App(tmp_path, workers=2, redis_url=redis.url, render_timeout_s=10).start()
     workers = server.workers()
     assert len(workers) == 2
@@ -206,16 +207,18 @@ def test_worker_sigkilled_mid_render(tmp_path, redis):
     entries = cached_views(server.cache_dir, redis.url)
     assert all(v is not None for v in entries.values())  # no torn or corrupt entry, on disk or in Redis
     for key in etags:
-        assert decodes(entries[f"disk:{key}"], (2048, 1536)) and decodes(entries[f"redis:{key}"], (2048, 1536))
+        assert (decodes(entries[f"disk:{key}"], (2048, 1536))
+                and decodes(entries[f"redis:{key}"], (2048, 1536)))
     images = [v for v in entries.values() if v[:2] == b"\xff\xd8"]
     assert len(images) > 2 * len(etags) and all(decodes(v) for v in images)
 
 
 def big_spec(seed: int) -> dict:
     return {"region": f"K{seed}", "n": 10, "seed": seed, "elevation": {"hills": 0.5, "mountains": 0.5},
-            "scenarios": {"baseline": {"arable_land": 30, "forest": 45, "pastures": 15, "artificial_surfaces": 5,
-                                       "permanent_crops": 0, "open_spaces": 0, "water_bodies": 5,
-                                       "semi_natural_vegetation": 0, "shrubs_herbaceous": 0}}}
+            "scenarios": {"baseline": {"arable_land": 30, "forest": 45, "pastures": 15,
+                                       "artificial_surfaces": 5, "permanent_crops": 0, "open_spaces": 0,
+                                       "water_bodies": 5, "semi_natural_vegetation": 0,
+                                       "shrubs_herbaceous": 0}}}
 
 
 def get_view(url: str, ident: str, yaw: float) -> httpx.Response:

@@ -14,9 +14,10 @@ from ops_testing import ROOT, SIAT, App, cached_views, decodes
 def big_spec(seed: int) -> dict:
     """A landscape of 1025 x 1025 cells (the service's largest): seconds to generate and draw."""
     return {"region": f"BIG{seed}", "n": 10, "seed": seed, "elevation": {"hills": 0.6, "mountains": 0.4},
-            "scenarios": {"baseline": {"arable_land": 30, "forest": 40, "pastures": 20, "artificial_surfaces": 5,
-                                       "permanent_crops": 0, "open_spaces": 0, "water_bodies": 5,
-                                       "semi_natural_vegetation": 0, "shrubs_herbaceous": 0}}}
+            "scenarios": {"baseline": {"arable_land": 30, "forest": 40, "pastures": 20,
+                                       "artificial_surfaces": 5, "permanent_crops": 0, "open_spaces": 0,
+                                       "water_bodies": 5, "semi_natural_vegetation": 0,
+                                       "shrubs_herbaceous": 0}}}
 
 
 @pytest.mark.parametrize("workers", [1, 2])

@@ -22,7 +22,8 @@ def test_settings_table_is_the_settings():
 
 def test_every_variable_named_exists():
     compose = "".join((ROOT / "docker" / f).read_text() for f in ("compose.yaml", "compose.gpu.yaml"))
-    known = {f"SIAT_{n.upper()}" for n in Settings.model_fields} | set(re.findall(r"\$\{(SIAT_[A-Z_]+)", compose))
+    known = ({f"SIAT_{n.upper()}" for n in Settings.model_fields}
+             | set(re.findall(r"\$\{(SIAT_[A-Z_]+)", compose)))
     named = set(re.findall(r"\bSIAT_[A-Z_]+[A-Z]\b", OPS))
     assert named - known - {"SIAT_WORKERS"} == set()  # SIAT_WORKERS: siat serve's own
     for path in re.findall(r"`((?:docker|deploy)/[\w./-]+)`", OPS):

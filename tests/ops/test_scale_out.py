@@ -13,7 +13,8 @@ VIEW = "/api/v1/landscapes/{id}/views/{scenario}.jpg"
 
 
 def view(c: httpx.Client, yaw: float, ident="MT00", scenario="baseline", **params) -> httpx.Response:
-    r = c.get(VIEW.format(id=ident, scenario=scenario), params={"width": 160, "height": 120, "yaw": yaw, **params})
+    r = c.get(VIEW.format(id=ident, scenario=scenario),
+              params={"width": 160, "height": 120, "yaw": yaw, **params})
     assert r.status_code == 200, r.text
     return r
 
@@ -46,14 +47,16 @@ def test_a_view_rendered_by_one_replica_is_a_hit_on_the_other(replicas):
     assert grid.headers["x-cache"] == "MISS" and again.headers["x-cache"] == "HIT" and again.text == grid.text
     # a spec posted to one replica is known to the other (they share the spec store)
     spec = {"region": "X9", "n": 6, "elevation": {"lowland": 1},
-            "scenarios": {"baseline": {"arable_land": 70, "forest": 30, "pastures": 0, "artificial_surfaces": 0,
-                                       "permanent_crops": 0, "open_spaces": 0, "water_bodies": 0,
-                                       "semi_natural_vegetation": 0, "shrubs_herbaceous": 0}}}
+            "scenarios": {"baseline": {"arable_land": 70, "forest": 30, "pastures": 0,
+                                       "artificial_surfaces": 0, "permanent_crops": 0, "open_spaces": 0,
+                                       "water_bodies": 0, "semi_natural_vegetation": 0,
+                                       "shrubs_herbaceous": 0}}}
     ident = ca.post("/api/v1/landscapes", json=spec).json()["id"]
     # ... and listed by the other's capabilities before it was ever asked for it there
     caps = cb.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetCapabilities"}).text
     assert f"<wpvs:Name>{ident}:baseline</wpvs:Name>" in caps
-    assert f"<Name>{ident}.baseline</Name>" in cb.get("/wms", params={"SERVICE": "WMS", "REQUEST": "GetCapabilities"}).text
+    assert f"<Name>{ident}.baseline</Name>" in cb.get(
+        "/wms", params={"SERVICE": "WMS", "REQUEST": "GetCapabilities"}).text
     assert view(cb, 0, ident=ident).headers["x-cache"] == "MISS"
     assert view(ca, 0, ident=ident).headers["x-cache"] == "HIT"
     assert metric(cb.get("/metrics").text, 'siat_cache_hits_total{layer="redis"}') >= 2
@@ -98,7 +101,8 @@ def test_redis_down_mid_load_then_back(replicas, redis):
     assert len(answers) - outage > 20 and set(answers[outage:]) == {"HIT"}
     for s in (a, b):
         warnings = [line for line in s.lines() if line["level"] == "warning"]
-        assert any(f"Redis cache at {redis.url} failed" in w["msg"] for w in warnings), s.log.read_text()[-2000:]
+        assert any(f"Redis cache at {redis.url} failed" in w["msg"]
+                   for w in warnings), s.log.read_text()[-2000:]
         # once per Redis layer (views; specs of the old cache, read for one release), not per request
         assert 1 <= sum("Redis cache at" in w["msg"] for w in warnings) <= 2
         assert metric(httpx.get(f"{s.url}/metrics").text, "siat_cache_errors_total") >= 1

@@ -12,8 +12,10 @@ SMALL = ["--regions", "MT00", "--yaws", "0,180", "--sizes", "160x120"]
 
 
 def warm(cache_dir, *args, **env):
-    env = {**os.environ, "SIAT_CACHE_DIR": str(cache_dir), **{f"SIAT_{k.upper()}": str(v) for k, v in env.items()}}
-    return subprocess.run([*SIAT, "warm", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    env = {**os.environ, "SIAT_CACHE_DIR": str(cache_dir),
+           **{f"SIAT_{k.upper()}": str(v) for k, v in env.items()}}
+    return subprocess.run([*SIAT, "warm", *args], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=300)
 
 
 def summary(r) -> tuple[int, int, int]:
@@ -56,7 +58,8 @@ def test_warm_across_processes_shares_one_cache(tmp_path, redis):
     assert r.returncode == 0, r.stderr
     assert summary(r) == (12, 12, 0) and "3 processes" in r.stdout
     views = cached_views(cache, redis.url)
-    assert sum(k.startswith("disk:") for k in views) == 12 and sum(k.startswith("redis:") for k in views) == 12
+    assert (sum(k.startswith("disk:") for k in views) == 12
+            and sum(k.startswith("redis:") for k in views) == 12)
     assert all(decodes(v, (128, 96)) for v in views.values())
     # a second replica with an empty disk finds them all in Redis
     again = warm(tmp_path / "other", "--regions", "MT00,RO024", "--scenarios", "baseline,CAP209",

@@ -18,7 +18,8 @@ def test_edges_are_smoothed_about_as_supersampling_smooths_them(preset, style):
     raw_params = ViewParams(style=style, width=480, height=360, antialias=False)
     raw = render_pixels(preset, scenario, raw_params)[0]
     smoothed = render_pixels(preset, scenario, raw_params.model_copy(update={"antialias": True}))[0]
-    supersampled = render_pixels(preset, scenario, raw_params.model_copy(update={"width": 960, "height": 720}))[0]
+    supersampled = render_pixels(preset, scenario,
+                                 raw_params.model_copy(update={"width": 960, "height": 720}))[0]
     shares = edge_shares(raw, smoothed, supersampled)
     ss, got, before = shares["supersampled_2x"], shares["antialiased"], shares["raw"]
     assert before < 0.6 * ss, f"the measure tells aliased from smooth: {shares}"
@@ -28,10 +29,11 @@ def test_edges_are_smoothed_about_as_supersampling_smooths_them(preset, style):
 
 @pytest.mark.parametrize("style", STYLES)
 def test_nothing_away_from_an_edge_changes(landscape, style):
-    params = ViewParams(style=style, width=320, height=240, yaw=30, pitch=10, background="#88aacc", format="png",
-                        antialias=False)   # a plain sky: flat areas in either style
+    params = ViewParams(style=style, width=320, height=240, yaw=30, pitch=10, background="#88aacc",
+                        format="png", antialias=False)   # a plain sky: flat areas in either style
     raw = render_pixels(landscape, "POLICY", params)[0].astype(int)
-    smoothed = render_pixels(landscape, "POLICY", params.model_copy(update={"antialias": True}))[0].astype(int)
+    smoothed = render_pixels(landscape, "POLICY",
+                             params.model_copy(update={"antialias": True}))[0].astype(int)
     padded = np.pad(raw, ((1, 1), (1, 1), (0, 0)), mode="edge")
     flat = np.ones(raw.shape[:2], bool)
     for dy in (-1, 0, 1):

@@ -90,7 +90,8 @@ def test_the_same_view_is_the_same_bytes_in_any_process():
     bytes this one does, in both styles, with and without anti-aliasing, JPEG and PNG."""
     views = [dict(style=style, antialias=aa, format=fmt, width=240, height=180, yaw=yaw,
                   datetime="2025-09-01T17:30:00", highlight=True)
-             for style in ("realistic", "schematic") for aa in (True, False) for fmt, yaw in (("jpeg", 40), ("png", 250))]
+             for style in ("realistic", "schematic") for aa in (True, False)
+             for fmt, yaw in (("jpeg", 40), ("png", 250))]
     arg = json.dumps(views)
     procs = [subprocess.Popen([sys.executable, "-c", DIGESTS, arg], cwd=ROOT, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True) for _ in range(2)]

@@ -174,7 +174,8 @@ def test_pitch_and_aov_follow_the_conventions(landscape):
     cam = camera_for(landscape, ViewParams(pitch=90, **SMALL))
     assert cam.eye[2] > cam.poi[2] and np.allclose(cam.forward, [0, 0, -1], atol=1e-9)
     assert np.allclose(cam.up, [0, 1, 0], atol=1e-9)
-    narrow, wide = (camera_for(landscape, ViewParams(pitch=90, distance=2000, aov=a, **SMALL)) for a in (30, 60))
+    narrow, wide = (camera_for(landscape, ViewParams(pitch=90, distance=2000, aov=a, **SMALL))
+                    for a in (30, 60))
     corner = np.array([[0.0, 0.0, float(landscape.dem[-1, 0])]])
     assert not 0 <= narrow.project(corner)[0][0] <= 320 and 0 <= wide.project(corner)[0][0] <= 320
 
@@ -186,7 +187,8 @@ def test_same_input_same_bytes(landscape):
 
 
 def test_views_from_several_threads(landscape):
-    params = [ViewParams(style=s, yaw=y, format="png", width=200, height=150) for s in STYLES for y in (0, 90, 200)]
+    params = [ViewParams(style=s, yaw=y, format="png", width=200, height=150)
+              for s in STYLES for y in (0, 90, 200)]
     expected = [render_view(landscape, "POLICY", p) for p in params]
     results: dict[int, bytes] = {}
 
@@ -204,8 +206,10 @@ def test_views_from_several_threads(landscape):
 
 def test_sun_follows_the_datetime(landscape):
     def mean(when):
-        return decode(render_view(landscape, "baseline", ViewParams(datetime=when, format="png", **SMALL))).mean()
-    noon, evening, night = mean("2025-06-21T12:00:00"), mean("2025-06-21T20:30:00"), mean("2025-12-21T23:00:00")
+        return decode(render_view(landscape, "baseline",
+                                  ViewParams(datetime=when, format="png", **SMALL))).mean()
+    noon, evening, night = (mean("2025-06-21T12:00:00"), mean("2025-06-21T20:30:00"),
+                            mean("2025-12-21T23:00:00"))
     assert noon > evening > night > 30, (noon, evening, night)
 
 
@@ -289,9 +293,11 @@ def test_no_egl_is_a_clear_error():
             "    print('UNAVAILABLE', e)\n")
     env = dict(os.environ, __EGL_VENDOR_LIBRARY_FILENAMES="/nonexistent.json", EGL_PLATFORM="surfaceless")
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True, timeout=120)
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True,
+                         timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "UNAVAILABLE" in out.stdout and all(p in out.stdout for p in ("libegl1", "libopengl0", "libgl1-mesa-dri"))
+    assert ("UNAVAILABLE" in out.stdout
+            and all(p in out.stdout for p in ("libegl1", "libopengl0", "libgl1-mesa-dri")))
 
 
 # --- the generated presets ------------------------------------------------------------------
@@ -346,7 +352,8 @@ def test_forest_casts_a_shadow_away_from_a_low_sun(landscape):
     flat.landuse[60:70, 60:70] = CODES["forest"]
     low_west = sun_vector(270.0, 10.0)      # 18 m of canopy cast ~100 m = 5 cells eastwards
     lit = sun_shadows(flat, low_west)
-    assert (lit[60:70, 71:74] == 0).all() and (lit[60:70, 78:] == 255).all() and (lit[60:70, :59] == 255).all()
+    assert ((lit[60:70, 71:74] == 0).all() and (lit[60:70, 78:] == 255).all()
+            and (lit[60:70, :59] == 255).all())
     assert (sun_shadows(flat, sun_vector(270.0, 80.0))[:, 71:] == 255).all()
 
 

@@ -97,7 +97,8 @@ def test_a_soap_view_still_rendering_is_a_server_fault_with_retry_after(tmp_path
                 '<tns:GetView xmlns:tns="urn:siat:landscapes"><tns:landscape>SE061</tns:landscape>'
                 '<tns:yaw>123</tns:yaw><tns:width>1600</tns:width><tns:height>1200</tns:height>'
                 '</tns:GetView></soapenv:Body></soapenv:Envelope>')
-        r = httpx.post(f"{s.url}/soap", content=body.encode(), headers={"Content-Type": "text/xml"}, timeout=60)
+        r = httpx.post(f"{s.url}/soap", content=body.encode(), headers={"Content-Type": "text/xml"},
+                       timeout=60)
         assert r.status_code == 500 and b"soap11env:Server" in r.content and b"still rendering" in r.content
         assert int(r.headers["retry-after"]) >= 1
     finally:

@@ -60,8 +60,8 @@ def test_the_request_line_is_the_json_formatters_line(monkeypatch):
         fields = {"request_id": "r-1", "method": "GET", "path": "/api/v1/x\u00e9\"y", "route": "unmatched",
                   "status": 404, "ms": 0.5, "cache": None, "pid": 7}
         logs.request(fields)
-        record = logging.getLogger("siat").makeRecord("siat", logging.INFO, __file__, 1, "request", None, None,
-                                                      extra={"fields": fields})
+        record = logging.getLogger("siat").makeRecord("siat", logging.INFO, __file__, 1, "request",
+                                                      None, None, extra={"fields": fields})
         fast, slow = json.loads(stream.getvalue()), json.loads(logs.JsonFormatter().format(record))
         assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z", fast["ts"])
         assert {**fast, "ts": None} == {**slow, "ts": None}

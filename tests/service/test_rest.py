@@ -100,7 +100,8 @@ def test_cache_headers_and_304(client):
     other = client.get(url, params={**params, "yaw": 34}, headers={"If-None-Match": etag})
     assert other.status_code == 200
     g = client.get("/api/v1/landscapes/RO024/grids/dem.asc")
-    assert client.get("/api/v1/landscapes/RO024/grids/dem.asc", headers={"If-None-Match": g.headers["etag"]}).status_code == 304
+    assert client.get("/api/v1/landscapes/RO024/grids/dem.asc",
+                      headers={"If-None-Match": g.headers["etag"]}).status_code == 304
 
 
 def problems(r):
@@ -138,8 +139,10 @@ def test_bad_requests_name_field_and_rule(client, path, params, status, field):
     ({**SPEC, "n": 11}, "n"),
     ({**SPEC, "n": 4}, "n"),
     ({**SPEC, "scenarios": {"P1": SPEC["scenarios"]["P1"]}}, "scenarios"),
-    ({**SPEC, "scenarios": {"baseline": {**SPEC["scenarios"]["baseline"], "forest": 90}}}, "scenarios.baseline"),
-    ({**SPEC, "scenarios": {"baseline": {**SPEC["scenarios"]["baseline"], "vines": 0}}}, "scenarios.baseline.vines"),
+    ({**SPEC, "scenarios": {"baseline": {**SPEC["scenarios"]["baseline"], "forest": 90}}},
+     "scenarios.baseline"),
+    ({**SPEC, "scenarios": {"baseline": {**SPEC["scenarios"]["baseline"], "vines": 0}}},
+     "scenarios.baseline.vines"),
     ({k: v for k, v in SPEC.items() if k != "elevation"}, "elevation"),
 ])
 def test_bad_specs_are_422_with_field(client, spec, field):
@@ -178,7 +181,8 @@ def test_healthz_answers_while_a_render_runs(client, server):
         assert client.get("/healthz").json() == {"status": "ok"}
         times.append(time.perf_counter() - start)
     t.join()
-    assert len(times) >= 3, f"/healthz answered only {len(times)} times during a {took['render']:.2f} s render"
+    assert len(times) >= 3, (f"/healthz answered only {len(times)} times "
+                             f"during a {took['render']:.2f} s render")
     assert max(times) < max(0.5, took["render"] / 3), (times, took)
 
 
@@ -187,7 +191,8 @@ def test_readyz_and_metrics(client):
     assert ready["status"] == "ready" and all(ready["checks"].values())
     client.get("/api/v1/landscapes/DE14/grids/dem.asc")
     text = client.get("/metrics").text
-    assert 'siat_requests_total{method="GET",route="/api/v1/landscapes/{ident}/grids/{name}",status="200"}' in text
+    assert ('siat_requests_total{method="GET",'
+            'route="/api/v1/landscapes/{ident}/grids/{name}",status="200"}' in text)
     assert "siat_cache_hits_total" in text and "siat_render_seconds_count" in text
     assert "siat_generate_seconds_count" in text
 

@@ -61,9 +61,10 @@ def test_get_grid_and_create(soap, client):
     text = soap.service.GetGrid(landscape="MT00", layer="baseline")
     assert text.startswith("ncols 257\nnrows 257\n")
     assert text == client.get("/api/v1/landscapes/MT00/grids/baseline.asc").text
-    spec = ('{"region": "S1", "n": 5, "elevation": {"hills": 1}, "scenarios": {"baseline": {"arable_land": 60, '
-            '"forest": 40, "pastures": 0, "artificial_surfaces": 0, "permanent_crops": 0, "open_spaces": 0, '
-            '"water_bodies": 0, "semi_natural_vegetation": 0, "shrubs_herbaceous": 0}}}')
+    spec = ('{"region": "S1", "n": 5, "elevation": {"hills": 1}, "scenarios": {"baseline": '
+            '{"arable_land": 60, "forest": 40, "pastures": 0, "artificial_surfaces": 0, '
+            '"permanent_crops": 0, "open_spaces": 0, "water_bodies": 0, "semi_natural_vegetation": 0, '
+            '"shrubs_herbaceous": 0}}}')
     ident = soap.service.CreateLandscape(spec=spec)
     assert client.get(f"/api/v1/landscapes/{ident}").json()["shape"] == [33, 33]
 
@@ -71,7 +72,8 @@ def test_get_grid_and_create(soap, client):
 @pytest.mark.parametrize("call, words", [
     (lambda s: s.service.GetView(landscape="NOPE"), "no such landscape"),
     (lambda s: s.service.GetView(landscape="DE14", pitch=100.0), "pitch"),
-    (lambda s: s.service.GetView(landscape="DE14", width=9000), "width: Input should be less than or equal to 4096"),
+    (lambda s: s.service.GetView(landscape="DE14", width=9000),
+     "width: Input should be less than or equal to 4096"),
     (lambda s: s.service.GetGrid(landscape="DE14", layer="nope"), "no such layer"),
     (lambda s: s.service.CreateLandscape(spec="{not json"), "spec: not valid JSON"),
     (lambda s: s.service.CreateLandscape(spec='{"region": "X"}'), "scenarios"),
@@ -111,7 +113,8 @@ def test_raw_flex_envelope(server):
 XXE = """<?xml version="1.0"?>
 <!DOCTYPE foo [<!ENTITY xxe SYSTEM "file:///etc/passwd">]>
 <SOAP-ENV:Envelope xmlns:SOAP-ENV="http://schemas.xmlsoap.org/soap/envelope/"><SOAP-ENV:Body>
-<tns:GetGrid xmlns:tns="urn:siat:landscapes"><tns:landscape>&xxe;</tns:landscape><tns:layer>dem</tns:layer></tns:GetGrid>
+<tns:GetGrid xmlns:tns="urn:siat:landscapes"><tns:landscape>&xxe;</tns:landscape>\
+<tns:layer>dem</tns:layer></tns:GetGrid>
 </SOAP-ENV:Body></SOAP-ENV:Envelope>"""
 
 BILLION_LAUGHS = """<?xml version="1.0"?>
@@ -166,12 +169,13 @@ UTF16_DOCTYPE = envelope(f"<tns:ListRegions {TNS}/>").replace(
     (b"\xff\xfe<\x00x", "not well-formed"),
     (envelope(f"<tns:Nope {TNS}/>").encode(), "Nope: no such operation"),
     (envelope(f"<tns:GetView {TNS}><tns:width>64</tns:width></tns:GetView>").encode(), "landscape: required"),
-    (envelope(f"<tns:GetView {TNS}><tns:landscape>DE14</tns:landscape><tns:width>abc</tns:width></tns:GetView>")
-     .encode(), "width: 'abc' is not a valid value"),
+    (envelope(f"<tns:GetView {TNS}><tns:landscape>DE14</tns:landscape>"
+              "<tns:width>abc</tns:width></tns:GetView>").encode(), "width: 'abc' is not a valid value"),
     (envelope(f"<tns:GetView {TNS}><tns:landscape>DE14</tns:landscape><tns:width>64</tns:width>"
-              "<tns:yaw>1</tns:yaw></tns:GetView>").encode(), "yaw: not expected here (elements go in the WSDL's order)"),
-    (envelope(f"<tns:CreateLandscape {TNS}><tns:spec>{'[' * 20000}{']' * 20000}</tns:spec></tns:CreateLandscape>")
-     .encode(), "spec: not a landscape spec: nested too deeply"),
+              "<tns:yaw>1</tns:yaw></tns:GetView>").encode(),
+     "yaw: not expected here (elements go in the WSDL's order)"),
+    (envelope(f"<tns:CreateLandscape {TNS}><tns:spec>{'[' * 20000}{']' * 20000}</tns:spec>"
+              "</tns:CreateLandscape>").encode(), "spec: not a landscape spec: nested too deeply"),
 ])
 def test_anything_but_one_soap_11_operation_is_a_client_fault_in_plain_words(server, body, words):
     with httpx.Client(base_url=server.url, timeout=30) as c:
@@ -193,8 +197,9 @@ def test_faults_with_http_200_for_flash_player_when_configured(tmp_path):
     from servers import Server
     s = Server(tmp_path, soap_faults_http_200="true").start()
     try:
-        r = httpx.post(f"{s.url}/soap", content=envelope(f"<tns:GetGrid {TNS}><tns:landscape>XX</tns:landscape>"
-                                                          "<tns:layer>dem</tns:layer></tns:GetGrid>").encode(),
+        r = httpx.post(f"{s.url}/soap",
+                       content=envelope(f"<tns:GetGrid {TNS}><tns:landscape>XX</tns:landscape>"
+                                        "<tns:layer>dem</tns:layer></tns:GetGrid>").encode(),
                        headers={"Content-Type": "text/xml"})
         assert r.status_code == 200 and fault_of(r)[0] == "soap11env:Client"
         assert "no such landscape" in fault_of(r)[1]

@@ -17,7 +17,8 @@ def test_capabilities_list_datasets_styles_formats(client):
     assert root.find(f"{OWS}ServiceIdentification/{OWS}ServiceType").text == "WPVS"
     ops = {o.get("name") for o in root.iter(f"{OWS}Operation")}
     assert ops == {"GetCapabilities", "GetView"}
-    ids = {d.find(f"{OWS}Identifier").text for d in root.iter(f"{WPVS}Dataset") if d.find(f"{OWS}Identifier") is not None}
+    ids = {d.find(f"{OWS}Identifier").text for d in root.iter(f"{WPVS}Dataset")
+           if d.find(f"{OWS}Identifier") is not None}
     assert {"DE14:baseline", "DE14:CAP209", "SE061:CAP219"} <= ids
     formats = {f.text for f in root.iter(f"{WPVS}OutputFormat")}
     assert formats == {"image/jpeg", "image/png"}
@@ -40,14 +41,15 @@ def test_getview_deegree_keys_case_insensitive(client):
 
 @pytest.mark.parametrize("kvp, name, query", [
     ({"DATASETS": "SE061:CAP219", "STYLES": "realistic", "POI": "2000,3100", "YAW": "300", "PITCH": "15",
-      "DISTANCE": "1800", "AOV": "40", "ROLL": "-3", "WIDTH": "288", "HEIGHT": "216", "OUTPUTFORMAT": "image/png",
-      "BACKGROUNDCOLOR": "0x336699", "DATETIME": "2025-08-10T08:00:00"},
+      "DISTANCE": "1800", "AOV": "40", "ROLL": "-3", "WIDTH": "288", "HEIGHT": "216",
+      "OUTPUTFORMAT": "image/png", "BACKGROUNDCOLOR": "0x336699", "DATETIME": "2025-08-10T08:00:00"},
      "CAP219.png", {"style": "realistic", "poi": "2000,3100", "yaw": "300", "pitch": "15", "distance": "1800",
                     "aov": "40", "roll": "-3", "width": "288", "height": "216", "background": "#336699",
                     "datetime": "2025-08-10T08:00:00"}),
     ({"DATASETS": "RO024", "STYLES": "schematic", "WIDTH": "200", "HEIGHT": "150", "QUALITY": "0.7",
       "ANTIALIAS": "false"},
-     "baseline.jpg", {"style": "schematic", "width": "200", "height": "150", "quality": "70", "antialias": "false"}),
+     "baseline.jpg", {"style": "schematic", "width": "200", "height": "150", "quality": "70",
+                      "antialias": "false"}),
 ])
 def test_getview_is_the_view_rest_gives(client, kvp, name, query):
     """deegree3's keys map onto the view REST's query names: the view WPVS rendered is a hit
@@ -74,11 +76,16 @@ def test_getview_poi_in_etrs89_laea(client):
     ({"SERVICE": "WMS", "REQUEST": "GetCapabilities"}, "InvalidParameterValue", "SERVICE"),
     ({"SERVICE": "WPVS", "REQUEST": "GetMap"}, "OperationNotSupported", "REQUEST"),
     ({"SERVICE": "WPVS", "REQUEST": "GetView"}, "MissingParameterValue", "DATASETS"),
-    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "YAW": "north"}, "InvalidParameterValue", "YAW"),
-    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "PITCH": "120"}, "InvalidParameterValue", "PITCH"),
-    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "OUTPUTFORMAT": "image/gif"}, "InvalidParameterValue", "OUTPUTFORMAT"),
-    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "BACKGROUNDCOLOR": "red"}, "InvalidParameterValue", "BACKGROUNDCOLOR"),
-    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "POI": "1,2,3", "CRS": "EPSG:4326"}, "InvalidCRS", "CRS"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "YAW": "north"},
+     "InvalidParameterValue", "YAW"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "PITCH": "120"},
+     "InvalidParameterValue", "PITCH"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "OUTPUTFORMAT": "image/gif"},
+     "InvalidParameterValue", "OUTPUTFORMAT"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "BACKGROUNDCOLOR": "red"},
+     "InvalidParameterValue", "BACKGROUNDCOLOR"),
+    ({"SERVICE": "WPVS", "REQUEST": "GetView", "DATASETS": "DE14", "POI": "1,2,3", "CRS": "EPSG:4326"},
+     "InvalidCRS", "CRS"),
 ])
 def test_errors_are_exception_reports(client, params, code, locator):
     r = client.get("/wpvs", params=params)
@@ -104,7 +111,8 @@ def test_unknown_dataset_is_404_exception_report(client):
 def test_capabilities_and_wsdl_give_the_address_clients_use_behind_a_proxy(client, server, headers, base):
     base = base or server.url
     caps = client.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetCapabilities"}, headers=headers)
-    hrefs = {e.get("{http://www.w3.org/1999/xlink}href") for e in ET.fromstring(caps.content).iter(f"{OWS}Get")}
+    hrefs = {e.get("{http://www.w3.org/1999/xlink}href")
+             for e in ET.fromstring(caps.content).iter(f"{OWS}Get")}
     assert hrefs == {f"{base}/wpvs?"}
     wsdl = client.get("/soap?wsdl", headers=headers).text
     assert f'location="{base}/soap"' in wsdl
@@ -129,7 +137,8 @@ def test_what_the_service_cannot_do_is_said_not_ignored(client, params, code, lo
 
 
 def test_capabilities_accepting_1_0_0_among_others(client):
-    r = client.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetCapabilities", "ACCEPTVERSIONS": "2.0.0,1.0.0"})
+    r = client.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetCapabilities",
+                                    "ACCEPTVERSIONS": "2.0.0,1.0.0"})
     assert r.status_code == 200 and ET.fromstring(r.content).tag == f"{WPVS}Capabilities"
 
 
@@ -140,7 +149,8 @@ def test_capabilities_accepting_1_0_0_among_others(client):
 
 def deegree_client(client):
     from lxml import etree
-    root = etree.fromstring(client.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetCapabilities"}).content)
+    root = etree.fromstring(client.get("/wpvs",
+                                       params={"SERVICE": "WPVS", "REQUEST": "GetCapabilities"}).content)
     ns = {k: v for k, v in root.nsmap.items() if k}  # getAllDeclaredNamespaces() of the root element
 
     def datasets():  # getQueryableDatasets()
@@ -224,4 +234,5 @@ def test_every_bad_value_is_an_exception_report_with_its_locator(client, key, va
 
 def test_the_width_nan_message_says_finite(client):
     r = client.get("/wpvs", params={**GETVIEW, "WIDTH": "NaN"})
-    assert "must be a finite number" in ET.fromstring(r.content).find(f"{OWS}Exception/{OWS}ExceptionText").text
+    assert "must be a finite number" in ET.fromstring(r.content).find(
+        f"{OWS}Exception/{OWS}ExceptionText").text
