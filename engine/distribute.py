@@ -9,31 +9,49 @@ A frontier cell with fewer same-use neighbours than the land use's ``min_neighbo
 until no better-connected cell is left (the CA's rule). When a patch is enclosed, the next
 seed starts a new one.
 
-Eligibility is the land use's suitability intervals. Where they make its share impossible, they
-are relaxed in RELAXATION_ORDER and the report lists it; the last land use (the filler) takes
-every cell left, so the counts always add up to the grid.
+Eligibility is the land use's suitability intervals and the hard rules (artificial surfaces
+below the tree line and on slopes up to TOWN_MAX_SLOPE). Where they make its share impossible,
+they are relaxed in RELAXATION_ORDER and the report lists it; the last land use (the filler)
+takes every cell left, so the counts always add up to the grid.
+
+Compactness: a new patch starts only on free eligible ground with room for its minimum mapping
+unit (``min_patch_ha``) and grows to it before anything else. Towns grow from the developing
+centres only; when their eligible ground is used up, the next town starts on the feasible
+ground nearest to them, not anywhere on the grid. Last, ``sieve`` merges every patch under its
+land use's minimum mapping unit (the filler's leftover specks above all) into its neighbours,
+which give as many cells back at the edges of the land use's larger patches: counts stay exact.
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
+from scipy.ndimage import distance_transform_edt, label
+
 from .landuse import CODES, KEYS, SUB_BY_KEY
-from .suitability import Characteristics, Suitability, neighbour_weight
+from .spec import BELOW_TREE_LINE, TOWN_MAX_SLOPE
+from .suitability import NEAR, Characteristics, Suitability, neighbour_weight
 
 #: Priority order of the report's assumptions (section 3): water on the lowest ground;
 #: artificial surfaces, the independent land use, at the centres; open spaces above the tree
 #: line (or spread uniformly); agriculture near the centres on low slopes; shrubs beyond it;
-#: semi-natural vegetation farther and steeper; forest anywhere up to the tree line. The
-#: largest of FILLER_CANDIDATES moves to the end and takes the cells left over.
+#: forest anywhere up to the tree line; semi-natural vegetation farther and steeper, near forest
+#: (so after it). The largest of FILLER_CANDIDATES moves to the end and takes the cells left
+#: over; a land use whose adjacency rule names the filler (DEPENDS) goes just before it.
 PRIORITY = ("water_bodies", "artificial_surfaces", "open_spaces", "permanent_crops", "arable_land",
-            "pastures", "shrubs_herbaceous", "semi_natural_vegetation", "forest")
+            "pastures", "shrubs_herbaceous", "forest", "semi_natural_vegetation")
 FILLER_CANDIDATES = ("forest", "arable_land", "semi_natural_vegetation", "pastures", "shrubs_herbaceous")
+#: The adjacency characteristic each land use's placement measures first (suitability.NEAR).
+DEPENDS = {"shrubs_herbaceous": "near_agriculture", "semi_natural_vegetation": "near_forest"}
 #: Land uses that may stand above the tree line, and take those cells first while forest is
-#: still to be placed (alpine pastures, dwarf shrubs, bare rock).
-ALPINE = ("open_spaces", "pastures", "shrubs_herbaceous", "semi_natural_vegetation")
-#: Intervals given up one after the other when a share cannot be met.
-RELAXATION_ORDER = ("max_height_difference", "max_distance", "max_slope", "tree_line", "all")
+#: still to be placed (alpine pastures, dwarf shrubs, bare rock) ...
+ALPINE = ("open_spaces", "pastures", "shrubs_herbaceous")
+#: ... and those that take the cells forest cannot when nothing else is left (transitional
+#: woodland-shrub belongs below the tree line, near forest).
+ALPINE_LAST = ALPINE + ("semi_natural_vegetation",)
+#: Intervals given up one after the other when a share cannot be met; "hard" (the rules of
+#: TOWN_MAX_SLOPE and the tree line for towns) only when nothing else can hold the share.
+RELAXATION_ORDER = ("max_height_difference", "max_distance", "max_slope", "tree_line", "all", "hard")
 TIER = np.float32(4.0)        # key step between tiers (larger than any suitability range)
 PLANT_BELOW = -1.5 * TIER     # a top key below this (tier >= 2) makes room for a new seed
 PATCH_SPREAD = 0.6            # sigma of the log-normal patch sizes around patch_ha
@@ -65,7 +83,7 @@ NEVER, PLACED, QUEUED = 0, 1, 2  # states of a cell (QUEUED + the bucket it is c
 
 
 @njit(cache=True)
-def _key(st, w_nb, m, min_nb, patch_size, quota):
+def _key(st, w_nb, m, min_nb, patch_size, quota, young):
     """Bucket of a frontier cell: suitability (with the neighbour term) minus a tier.
 
     Tier -1: the patch is young (a seed growing out); tier 0: the patch is under its size,
@@ -74,11 +92,11 @@ def _key(st, w_nb, m, min_nb, patch_size, quota):
     edge of a full patch. New seeds are planted before tier 2."""
     full = patch_size >= quota
     tier = 0
-    if patch_size < YOUNG_PATCH and not full:
+    if patch_size < young and not full:
         tier = -1  # a new patch first grows out of its seed: no one-cell patches
     elif full and m < HOLE:
         tier = 2 if m >= BAY else 3
-    elif m < min_nb and patch_size >= YOUNG_PATCH:
+    elif m < min_nb and patch_size >= young:
         tier = 1
     k = st + w_nb * m - tier * TIER
     b = int((k - KEY_MIN) * BUCKETS_PER_UNIT)
@@ -104,15 +122,18 @@ def _grown(pool, used):
 
 
 @njit(cache=True)
-def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_nb, candidates):
+def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_nb, candidates,
+         young=YOUNG_PATCH):
     """Place up to ``target`` cells of ``code`` on free (0) eligible cells of ``lu`` in place.
 
     ``seeds``: flat cell indices in order of preference; the first ``n_plant`` free eligible
     ones start patches at once, the others when every patch has reached its size
     (``quotas[i]`` cells for the i-th seed) or is enclosed. Cells of ``code`` already on the
     map keep growing too, without a quota. ``candidates``, when not empty, lists every cell
-    that may be taken (a small pool: then nothing scans the whole grid). Returns the number of
-    cells placed."""
+    that may be taken (a small pool: then nothing scans the whole grid). A new patch grows to
+    ``young`` cells before any other cell is taken (its minimum mapping unit); while some patch
+    can still grow, no new one starts with fewer than ``young`` cells left to place.
+    Returns the number of cells placed."""
     rows, cols = lu.shape
     n = rows * cols
     flat = lu.ravel()
@@ -130,7 +151,7 @@ def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_n
     pquota = np.empty(quotas.size + 1, np.int64)
     pquota[0] = n
     pquota[1:] = quotas
-    psize[0] = YOUNG_PATCH  # what was there is established
+    psize[0] = young  # what was there is established
     top = -1
     queued = 0
     placed = 0
@@ -152,7 +173,7 @@ def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_n
             if m > 0:
                 if used == pool_cell.size:
                     pool_cell, pool_next = _grown(pool_cell, used), _grown(pool_next, used)
-                b = _key(st[cell], w_nb, m, min_nb, psize[0], pquota[0])
+                b = _key(st[cell], w_nb, m, min_nb, psize[0], pquota[0], young)
                 used = _push(pool_cell, pool_next, used, head, bkt, cell, b)
                 queued += 1
                 top = max(top, b)
@@ -172,7 +193,7 @@ def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_n
                 if same[cell] > 0 and flat[cell] == FREE and el[cell]:
                     if used == pool_cell.size:
                         pool_cell, pool_next = _grown(pool_cell, used), _grown(pool_next, used)
-                    b = _key(st[cell], w_nb, same[cell], min_nb, psize[0], pquota[0])
+                    b = _key(st[cell], w_nb, same[cell], min_nb, psize[0], pquota[0], young)
                     used = _push(pool_cell, pool_next, used, head, bkt, cell, b)
                     queued += 1
                     top = max(top, b)
@@ -194,7 +215,7 @@ def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_n
                 head[top] = pool_next[i]  # stale
                 continue
             p = patch[cell]
-            b = _key(st[cell], w_nb, same[cell], min_nb, psize[p], n if seam[cell] else pquota[p])
+            b = _key(st[cell], w_nb, same[cell], min_nb, psize[p], n if seam[cell] else pquota[p], young)
             if b < top:
                 head[top] = pool_next[i]
                 if used == pool_cell.size:
@@ -204,7 +225,9 @@ def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_n
             best = i
             break
         cell = -1
-        want_seed = n_patches < n_plant or queued == 0 or top < PLANT_BUCKET
+        # a new patch when the first ones are to be planted, when nothing else can grow, or
+        # when every patch is full and the rest can still make a patch of ``young`` cells
+        want_seed = n_patches < n_plant or queued == 0 or (top < PLANT_BUCKET and target - placed >= young)
         if want_seed and n_patches < quotas.size:
             while next_seed < seeds.size:
                 s = seeds[next_seed]
@@ -247,7 +270,7 @@ def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_n
             elif m != min_nb and m != BAY and m != HOLE:
                 continue  # same tier: its key waits for the next threshold or its turn
             q = patch[nb]
-            b = _key(st[nb], w_nb, m, min_nb, psize[q], n if seam[nb] else pquota[q])
+            b = _key(st[nb], w_nb, m, min_nb, psize[q], n if seam[nb] else pquota[q], young)
             used = _push(pool_cell, pool_next, used, head, bkt, nb, b)
             top = max(top, b)
     return placed
@@ -316,23 +339,37 @@ def candidate_cells(mask: np.ndarray) -> np.ndarray:
 # --- the baseline ---------------------------------------------------------------------------
 
 def allocation_order(counts: dict[str, int]) -> list[str]:
-    """PRIORITY, with the largest filler candidate moved to the end."""
-    filler = max(FILLER_CANDIDATES, key=lambda k: (counts.get(k, 0), -FILLER_CANDIDATES.index(k)))
-    return [k for k in PRIORITY if k != filler] + [filler]
+    """PRIORITY, with the largest filler candidate moved to the end (one with an adjacency
+    rule counts half: as the filler it could not keep it), and a land use whose adjacency
+    rule names the filler (DEPENDS) just before it."""
+    filler = max(FILLER_CANDIDATES, key=lambda k: (counts.get(k, 0) / (2 if k in DEPENDS else 1),
+                                                   -FILLER_CANDIDATES.index(k)))
+    order = [k for k in PRIORITY if k != filler]
+    late = [k for k in order if k in DEPENDS and filler in NEAR[DEPENDS[k]]]
+    return [k for k in order if k not in late] + late + [filler]
+
+
+def min_patch_cells(interval: dict, cellsize: float) -> int:
+    """The land use's minimum mapping unit in cells; at least 2 (no one-cell patch)."""
+    ha = interval.get("min_patch_ha") or 0.0
+    return max(2, int(np.ceil(ha * 1e4 / cellsize ** 2 - 1e-9)))
 
 
 def eligibility(key: str, ch: Characteristics, interval: dict, tree_line: float, relaxed: set[str]) -> np.ndarray:
-    """Cells inside the land use's suitability intervals, less those already relaxed."""
-    if "all" in relaxed:
-        return np.ones(ch.elevation.shape, bool)
+    """Cells inside the land use's suitability intervals, less those already relaxed, and
+    inside the hard rules for towns (below the tree line, up to TOWN_MAX_SLOPE) until the
+    step "hard" gives them up."""
     ok = np.ones(ch.elevation.shape, bool)
-    limits = (("max_distance", ch.distance), ("max_height_difference", ch.height_difference),
-              ("max_slope", ch.slope))
-    for name, values in limits:
-        if interval.get(name) is not None and name not in relaxed:
-            ok &= values <= interval[name]
-    if key == "forest" and "tree_line" not in relaxed:
-        ok &= ch.elevation <= tree_line
+    if "all" not in relaxed:
+        limits = (("max_distance", ch.distance), ("max_height_difference", ch.height_difference),
+                  ("max_slope", ch.slope))
+        for name, values in limits:
+            if interval.get(name) is not None and name not in relaxed:
+                ok &= values <= interval[name]
+        if _applies("tree_line", key, interval) and "tree_line" not in relaxed:
+            ok &= ch.elevation <= tree_line
+    if key == "artificial_surfaces" and "hard" not in relaxed:
+        ok &= (ch.elevation <= tree_line) & (ch.slope <= TOWN_MAX_SLOPE)
     return ok
 
 
@@ -340,8 +377,14 @@ def place(lu: np.ndarray, key: str, count: int, ch: Characteristics, plan, stati
           rng: np.random.Generator, *, seeds: np.ndarray | None = None,
           restrict: np.ndarray | None = None, notes: list[str], what: str = "") -> int:
     """Grow ``count`` cells of land use ``key`` on the free cells of ``lu``, relaxing its
-    intervals in RELAXATION_ORDER when they leave too few cells. ``restrict`` limits the
-    cells it may take at all (policy cases: the released cells)."""
+    intervals in RELAXATION_ORDER when they leave too few cells.
+
+    Baseline (no ``restrict``): patches start only where free eligible ground has room for
+    the minimum mapping unit; ``seeds`` (towns: the developing centres) are the only places
+    patches start from at first; once growth stalls, the next patch starts on the feasible
+    ground nearest to the land use's cells. ``restrict`` limits the cells it may take at all
+    (policy cases: the released cells); then seeds go anywhere in it, as they must to take
+    every released cell."""
     code = CODES[key]
     interval = plan.intervals[key]
     w_nb = np.float32(neighbour_weight(plan.controllers[key]))
@@ -349,6 +392,8 @@ def place(lu: np.ndarray, key: str, count: int, ch: Characteristics, plan, stati
     patch_cells = max(1.0, interval["patch_ha"] * 1e4 / (plan.cellsize ** 2))
     n_plant = max(1, int(round(count / patch_cells)))
     block = max(2, int(np.sqrt(patch_cells)))
+    compact = restrict is None
+    mmu = min_patch_cells(interval, plan.cellsize) if compact else YOUNG_PATCH
     relaxed: set[str] = set()
     placed = 0
     steps = [None, *RELAXATION_ORDER]
@@ -364,21 +409,71 @@ def place(lu: np.ndarray, key: str, count: int, ch: Characteristics, plan, stati
             eligible &= restrict
         candidates = candidate_cells(eligible) if restrict is not None else NO_CANDIDATES
         while placed < count:  # fresh seeds until the intervals leave no free cell
-            order = block_seeds(lu, static, eligible, block, seed_noise(lu.shape, block, rng), candidates)
-            if seeds is not None and step is None and placed == 0:
-                order = np.concatenate([seeds.astype(np.int64), order])
-                n_first = max(n_plant, seeds.size)
-            else:
+            left = count - placed
+            young = min(mmu, left)
+            if not compact:
+                order = block_seeds(lu, static, eligible, block, seed_noise(lu.shape, block, rng), candidates)
                 n_first = n_plant if placed == 0 else 0
-            quotas = patch_quotas(order.size, patch_cells, rng)
-            got = grow(lu, np.uint8(code), static, eligible, count - placed, order, n_first, quotas, w_nb,
-                       min_nb, candidates)
+                quotas = patch_quotas(order.size, patch_cells, rng)
+            else:
+                feasible = roomy(lu, eligible, young)
+                if seeds is not None and placed == 0 and step is None:
+                    order = seeds.astype(np.int64)
+                    order = order[feasible.ravel()[order]]  # towns start at the centres
+                    n_first = order.size
+                    quotas = np.full(order.size, -(-count // max(1, order.size)), np.int64)
+                elif seeds is not None or placed > 0:
+                    order = nearest_seeds(lu, code, feasible, static, ch)
+                    n_first = 1
+                    quotas = np.full(order.size, left, np.int64)
+                else:
+                    order = block_seeds(lu, static, feasible, block, seed_noise(lu.shape, block, rng), candidates)
+                    n_first = n_plant
+                    quotas = patch_quotas(order.size, patch_cells, rng)
+            got = grow(lu, np.uint8(code), static, eligible, left, order, n_first, quotas, w_nb,
+                       min_nb, candidates, young)
             placed += got
             if got == 0:
                 break
         if placed >= count:
             break
     return placed
+
+
+def roomy(lu: np.ndarray, eligible: np.ndarray, cells: int) -> np.ndarray:
+    """Free eligible cells in 8-connected regions of at least ``cells``: where a patch of its
+    minimum mapping unit fits."""
+    free = eligible & (lu == FREE)
+    if cells <= 1:
+        return free
+    labels, _ = label(free, _EIGHT)
+    sizes = np.bincount(labels.ravel())
+    big = sizes >= cells
+    big[0] = False
+    return big[labels]
+
+
+_EIGHT = np.ones((3, 3), bool)
+NEAREST_SEEDS = 64
+
+
+def nearest_seeds(lu: np.ndarray, code: int, feasible: np.ndarray, static: np.ndarray,
+                  ch: Characteristics) -> np.ndarray:
+    """Up to NEAREST_SEEDS feasible cells, nearest to the land use's cells first (to the
+    developing centres while it has none); suitability breaks ties within a cell's width."""
+    cells = np.flatnonzero(feasible)
+    if cells.size == 0:
+        return cells.astype(np.int64)
+    mine = lu == code
+    if mine.any():
+        dist = distance_transform_edt(~mine).ravel()[cells]
+    else:
+        dist = ch.distance.ravel()[cells] / ch.cellsize
+    score = dist - static.ravel()[cells]
+    if cells.size > NEAREST_SEEDS:
+        part = np.argpartition(score, NEAREST_SEEDS)[:NEAREST_SEEDS]
+        cells, score = cells[part], score[part]
+    return cells[np.argsort(score, kind="stable")].astype(np.int64)
 
 
 def seed_noise(shape: tuple[int, int], block: int, rng: np.random.Generator) -> np.ndarray:
@@ -393,7 +488,9 @@ def patch_quotas(count: int, patch_cells: float, rng: np.random.Generator) -> np
 
 def _applies(step: str, key: str, interval: dict) -> bool:
     if step == "tree_line":
-        return key == "forest"
+        return key in BELOW_TREE_LINE and key != "artificial_surfaces"
+    if step == "hard":
+        return key == "artificial_surfaces"
     return interval.get(step) is not None
 
 
@@ -402,6 +499,9 @@ def _describe(step: str, interval: dict, plan) -> str:
         return f"tree line ({plan.spec.tree_line:g} m)"
     if step == "all":
         return "all intervals (any free cell)"
+    if step == "hard":
+        return (f"the rules for towns (below the tree line, {plan.spec.tree_line:g} m, and on slopes "
+                f"up to {TOWN_MAX_SLOPE:g} deg): nothing else could hold the share")
     unit = {"max_slope": " deg", "max_distance": " m", "max_height_difference": " m"}[step]
     return f"{step} ({interval[step]:g}{unit})"
 
@@ -410,7 +510,8 @@ def distribute_baseline(counts: dict[str, int], suit: Suitability, centres: np.n
                         rng: np.random.Generator, notes: list[str],
                         water: np.ndarray | None = None) -> np.ndarray:
     """The baseline land-use map (uint8 codes) holding exactly ``counts`` cells per land use.
-    ``water``: the water cells already placed (engine.water: rivers and lakes), first."""
+    ``water``: the water cells already placed (engine.water: rivers and lakes), first; nothing
+    else places or moves water."""
     ch = suit.ch
     shape = ch.elevation.shape
     lu = np.zeros(shape, np.uint8)
@@ -418,6 +519,7 @@ def distribute_baseline(counts: dict[str, int], suit: Suitability, centres: np.n
         lu[water] = CODES["water_bodies"]
         counts = {**counts, "water_bodies": 0}
     order = allocation_order(counts)
+    filler = order[-1]
     tree_line = plan.spec.tree_line
     above = ch.elevation > tree_line
     centre_cells = (centres[:, 0].astype(np.int64) * shape[1] + centres[:, 1])
@@ -425,6 +527,10 @@ def distribute_baseline(counts: dict[str, int], suit: Suitability, centres: np.n
         count = counts.get(key, 0)
         if count == 0:
             continue
+        if key in DEPENDS:  # the adjacency rule, on what stands now (and the filler's ground to be)
+            near = DEPENDS[key]
+            ground = (lu == FREE) & ~above if filler == "forest" else lu == FREE  # forest stops at the tree line
+            suit.measure_near(lu, near, extra=ground if filler in NEAR[near] else None)
         if i == len(order) - 1:  # the filler takes what is left
             if key == "forest":
                 left = _clear_above_tree_line(lu, above, suit)
@@ -441,6 +547,8 @@ def distribute_baseline(counts: dict[str, int], suit: Suitability, centres: np.n
             static = rng.random(shape, dtype=np.float32)
         place(lu, key, count, ch, plan, static, rng,
               seeds=centre_cells if key == "artificial_surfaces" else None, notes=notes)
+    sieve(lu, {CODES[k]: min_patch_cells(plan.intervals[k], plan.cellsize) for k in KEYS},
+          above, ch.slope > TOWN_MAX_SLOPE, suit.jitter)
     return lu
 
 
@@ -452,7 +560,7 @@ def _clear_above_tree_line(lu: np.ndarray, above: np.ndarray, suit: Suitability)
         return 0
     flat = lu.ravel()
     below = ~above.ravel()
-    for key in ALPINE:
+    for key in ALPINE_LAST:
         if free_above.size == 0:
             break
         cells = np.flatnonzero((flat == CODES[key]) & below)
@@ -464,6 +572,215 @@ def _clear_above_tree_line(lu: np.ndarray, above: np.ndarray, suit: Suitability)
         flat[free_above[:take]] = CODES[key]
         free_above = free_above[take:]
     return int(free_above.size)
+
+
+# --- the minimum mapping unit ---------------------------------------------------------------
+
+SIEVE_ROUNDS = 4
+
+
+def sieve(lu: np.ndarray, mmu: dict[int, int], above: np.ndarray, steep: np.ndarray,
+          jitter: np.ndarray) -> int:
+    """Merge every patch smaller than its land use's minimum mapping unit (``mmu``: code ->
+    cells) into the land use it borders most; that land use gives as many cells back where
+    the first one's larger patches border it (their bays first), so every count stays exact.
+    Water (placed by engine.water) is never moved; towns never go above the tree line or onto
+    steep cells, nor does forest above it (arable land's tree line may have been relaxed). A land use's largest
+    patch stays, however small. Returns the cells moved."""
+    table = np.zeros(256, np.int64)
+    for code, cells in mmu.items():
+        table[code] = cells
+    fixed = np.zeros(256, np.bool_)
+    fixed[CODES["water_bodies"]] = True
+    below_only = np.zeros(256, np.bool_)
+    below_only[[CODES["artificial_surfaces"], CODES["forest"]]] = True  # the others' tree line relaxes
+    gentle_only = np.zeros(256, np.bool_)
+    gentle_only[CODES["artificial_surfaces"]] = True
+    moved = 0
+    for _ in range(SIEVE_ROUNDS):
+        m = _sieve_round(lu, table, fixed, below_only, gentle_only, above, steep, jitter)
+        moved += m
+        if m == 0:
+            break
+    return moved
+
+
+@njit(cache=True)
+def _components(flat, rows, cols):
+    """8-connected patches of equal code: each cell's patch, and each patch's size and code."""
+    n = rows * cols
+    lab = np.full(n, -1, np.int64)
+    stack = np.empty(n, np.int64)
+    sizes = np.empty(n, np.int64)
+    codes = np.empty(n, np.uint8)
+    m = 0
+    for start in range(n):
+        if lab[start] >= 0:
+            continue
+        code = flat[start]
+        lab[start] = m
+        stack[0] = start
+        top = 1
+        size = 0
+        while top > 0:
+            top -= 1
+            cell = stack[top]
+            size += 1
+            r, c = cell // cols, cell % cols
+            for k in range(8):
+                rr = r + _OFFS_R[k]
+                cc = c + _OFFS_C[k]
+                if 0 <= rr < rows and 0 <= cc < cols:
+                    nb = rr * cols + cc
+                    if lab[nb] < 0 and flat[nb] == code:
+                        lab[nb] = m
+                        stack[top] = nb
+                        top += 1
+        sizes[m] = size
+        codes[m] = code
+        m += 1
+    return lab, sizes[:m], codes[:m]
+
+
+@njit(cache=True)
+def _may_take(code, cell, below_only, gentle_only, above, steep):
+    return not (below_only[code] and above[cell]) and not (gentle_only[code] and steep[cell])
+
+
+@njit(cache=True)
+def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter2):
+    rows, cols = lu.shape
+    flat = lu.ravel()
+    above = above2.ravel()
+    steep = steep2.ravel()
+    jitter = jitter2.ravel()
+    lab, sizes, codes = _components(flat, rows, cols)
+    n_p = sizes.size
+    largest = np.full(256, -1, np.int64)  # each code's largest patch stays
+    for p in range(n_p):
+        if largest[codes[p]] < 0 or sizes[p] > sizes[largest[codes[p]]]:
+            largest[codes[p]] = p
+    small = np.full(n_p, -1, np.int64)  # patch -> row in the tables below
+    n_small = 0
+    for p in range(n_p):
+        if sizes[p] < mmu[codes[p]] and not fixed[codes[p]] and largest[codes[p]] != p:
+            small[p] = n_small
+            n_small += 1
+    if n_small == 0:
+        return 0
+    # what each code can give back to another: its cells bordering that code's larger
+    # patches, which that code may take
+    capacity = np.zeros((256, 256), np.int64)  # [to whom, from whom]
+    seen = np.zeros(256, np.bool_)
+    for cell in range(rows * cols):
+        own = flat[cell]
+        if fixed[own]:
+            continue
+        r, c = cell // cols, cell % cols
+        for k in range(8):
+            rr = r + _OFFS_R[k]
+            cc = c + _OFFS_C[k]
+            if 0 <= rr < rows and 0 <= cc < cols:
+                nb = rr * cols + cc
+                other = flat[nb]
+                if other != own and not seen[other] and small[lab[nb]] < 0:
+                    seen[other] = True
+                    if _may_take(other, cell, below_only, gentle_only, above, steep):
+                        capacity[other, own] += 1
+        for k in range(8):  # reset
+            rr = r + _OFFS_R[k]
+            cc = c + _OFFS_C[k]
+            if 0 <= rr < rows and 0 <= cc < cols:
+                seen[flat[rr * cols + cc]] = False
+    border = np.zeros((n_small, 256), np.int64)
+    barred = np.zeros((n_small, 256), np.bool_)  # a cell of the patch that code may not take
+    for cell in range(rows * cols):
+        i = small[lab[cell]]
+        if i < 0:
+            continue
+        for code in range(1, 256):
+            if (below_only[code] and above[cell]) or (gentle_only[code] and steep[cell]):
+                barred[i, code] = True
+        r, c = cell // cols, cell % cols
+        for k in range(8):
+            rr = r + _OFFS_R[k]
+            cc = c + _OFFS_C[k]
+            if 0 <= rr < rows and 0 <= cc < cols:
+                other = flat[rr * cols + cc]
+                if other != flat[cell]:
+                    border[i, other] += 1
+    to = np.zeros(n_small, np.int64)
+    debt = np.zeros((256, 256), np.int64)  # [from, to]: cells "to" owes back to "from"
+    for p in range(n_p):
+        i = small[p]
+        if i < 0:
+            continue
+        best = 0
+        for code in range(1, 256):
+            if (border[i, code] > 0 and not fixed[code] and not barred[i, code]
+                    and capacity[codes[p], code] >= sizes[p]):
+                if best == 0 or border[i, code] > border[i, best]:
+                    best = code
+        to[i] = best
+        if best > 0:
+            debt[codes[p], best] += sizes[p]
+            capacity[codes[p], best] -= sizes[p]
+    for cell in range(rows * cols):
+        i = small[lab[cell]]
+        if i >= 0 and to[i] > 0:
+            flat[cell] = to[i]
+    moved = 0
+    for frm in range(1, 256):
+        total = 0
+        for code in range(256):
+            total += debt[frm, code]
+        if total == 0:
+            continue
+        # the cells that can go back: of a debtor, bordering ``frm``, which may take them
+        cand = np.empty(rows * cols, np.int64)
+        score = np.empty(rows * cols, np.float64)
+        n_c = 0
+        for cell in range(rows * cols):
+            owner = flat[cell]
+            if owner == frm or debt[frm, owner] == 0:
+                continue
+            if not _may_take(frm, cell, below_only, gentle_only, above, steep):
+                continue
+            r, c = cell // cols, cell % cols
+            m = 0
+            for k in range(8):
+                rr = r + _OFFS_R[k]
+                cc = c + _OFFS_C[k]
+                if 0 <= rr < rows and 0 <= cc < cols and flat[rr * cols + cc] == frm:
+                    m += 1
+            if m > 0:
+                cand[n_c] = cell
+                score[n_c] = m + jitter[cell]
+                n_c += 1
+        order = np.argsort(-score[:n_c], kind="mergesort")
+        for code in range(1, 256):
+            owe = debt[frm, code]
+            if owe == 0:
+                continue
+            avail = 0
+            for j in range(n_c):
+                if flat[cand[j]] == code:
+                    avail += 1
+            if avail < owe:  # not enough room at its edges: the small patches stay
+                for cell in range(rows * cols):
+                    i = small[lab[cell]]
+                    if i >= 0 and to[i] == code and codes[lab[cell]] == frm:
+                        flat[cell] = frm
+                continue
+            taken = 0
+            for j in order:
+                if taken == owe:
+                    break
+                if flat[cand[j]] == code:
+                    flat[cand[j]] = frm
+                    taken += 1
+            moved += owe
+    return moved
 
 
 # --- sub-land-uses --------------------------------------------------------------------------

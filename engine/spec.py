@@ -52,26 +52,35 @@ CELLSIZE = 20.0  # metres, fixed by the report (5 x 5 km at n = 8)
 #: "other characteristics": elevation puts water on low ground and open spaces above the tree
 #: line; site stands for what a DEM does not show (soil, exposure, ownership): a seeded fractal
 #: field per land use, without which suitability is rings around the centres.
-CHARACTERISTICS = ("distance", "slope", "height_difference", "elevation", "site", "neighbours")
+#: ``near_agriculture`` and ``near_forest`` are the report's adjacency rules (shrubs near
+#: agriculture, semi-natural vegetation near forest): the distance (m) to the nearest cell of
+#: arable land, permanent crops or pastures, and of forest, measured when the land use that
+#: weighs them is placed (engine.distribute places agriculture and forest first).
+CHARACTERISTICS = ("distance", "slope", "height_difference", "elevation", "site", "near_agriculture",
+                   "near_forest", "neighbours")
 
-# Controllers: weights per characteristic per land use (Definition 4; rescaled to sum to k = 6).
-# Chosen from the report's land-use assumptions (section 3); directions below.
+# Controllers: weights per characteristic per land use (Definition 4; rescaled to sum to k = 8).
+# Chosen from the report's land-use assumptions (section 3); directions below. Shrubs weigh
+# nearness to agriculture and semi-natural vegetation nearness to forest (the report's
+# adjacency rules); shrubs weigh slope less than semi-natural vegetation, which the report puts
+# "farther and steeper".
 _W = dict
 DEFAULT_CONTROLLERS: dict[str, dict[str, float]] = {
-    "water_bodies":            _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, site=1.0, neighbours=0.75),
-    "artificial_surfaces":     _W(distance=2.0, slope=1.0, height_difference=1.0, elevation=0.25, site=0.75, neighbours=0.75),
-    "open_spaces":             _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, site=1.0, neighbours=1.5),
-    "permanent_crops":         _W(distance=1.5, slope=1.0, height_difference=0.5, elevation=0.5, site=1.5, neighbours=1.5),
-    "arable_land":             _W(distance=1.5, slope=1.5, height_difference=0.5, elevation=0.5, site=1.5, neighbours=1.0),
-    "pastures":                _W(distance=1.25, slope=1.25, height_difference=0.5, elevation=0.5, site=1.5, neighbours=1.5),
-    "shrubs_herbaceous":       _W(distance=1.5, slope=1.5, height_difference=0.0, elevation=0.0, site=1.5, neighbours=2.0),
-    "semi_natural_vegetation": _W(distance=1.5, slope=1.5, height_difference=0.0, elevation=0.0, site=1.5, neighbours=2.0),
-    "forest":                  _W(distance=1.0, slope=1.0, height_difference=0.5, elevation=0.5, site=1.5, neighbours=2.0),
+    "water_bodies":            _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, site=1.0, near_agriculture=0.0, near_forest=0.0, neighbours=0.75),
+    "artificial_surfaces":     _W(distance=2.0, slope=1.0, height_difference=1.0, elevation=0.25, site=0.75, near_agriculture=0.0, near_forest=0.0, neighbours=0.75),
+    "open_spaces":             _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, site=1.0, near_agriculture=0.0, near_forest=0.0, neighbours=1.5),
+    "permanent_crops":         _W(distance=1.5, slope=1.0, height_difference=0.5, elevation=0.5, site=1.5, near_agriculture=0.0, near_forest=0.0, neighbours=1.5),
+    "arable_land":             _W(distance=1.5, slope=1.5, height_difference=0.5, elevation=0.5, site=1.5, near_agriculture=0.0, near_forest=0.0, neighbours=1.0),
+    "pastures":                _W(distance=1.25, slope=1.25, height_difference=0.5, elevation=0.5, site=1.5, near_agriculture=0.0, near_forest=0.0, neighbours=1.5),
+    "shrubs_herbaceous":       _W(distance=0.5, slope=0.5, height_difference=0.0, elevation=0.0, site=1.0, near_agriculture=3.0, near_forest=0.0, neighbours=2.0),
+    "semi_natural_vegetation": _W(distance=1.0, slope=1.5, height_difference=0.0, elevation=0.0, site=1.0, near_agriculture=0.0, near_forest=3.0, neighbours=2.0),
+    "forest":                  _W(distance=1.0, slope=1.0, height_difference=0.5, elevation=0.5, site=1.5, near_agriculture=0.0, near_forest=0.0, neighbours=2.0),
 }
 #: Which end of each characteristic suits a land use: -1 less is better (min -> 1/k), +1 more
-#: is better (reversed). Shrubs, semi-natural vegetation and forest prefer far and steep.
-_LOW = _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, site=+1, neighbours=+1)
-_HIGH = _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, site=+1, neighbours=+1)
+#: is better (reversed). Shrubs, semi-natural vegetation and forest prefer far and steep; near
+#: agriculture and near forest mean less distance is better.
+_LOW = _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, site=+1, near_agriculture=-1, near_forest=-1, neighbours=+1)
+_HIGH = _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, site=+1, near_agriculture=-1, near_forest=-1, neighbours=+1)
 DIRECTIONS: dict[str, dict[str, int]] = {
     "water_bodies": _LOW, "artificial_surfaces": _LOW, "open_spaces": _HIGH,
     "permanent_crops": _LOW, "arable_land": _LOW, "pastures": _LOW,
@@ -83,17 +92,26 @@ DIRECTIONS: dict[str, dict[str, int]] = {
 #: ``patch_ha`` (mean patch size) is the controller of the cellular growth: how many seeds a
 #: land use starts from. ``isoline`` (artificial surfaces only) bounds the developing centres;
 #: None there means the lower half of the terrain's height range.
+#: ``min_patch_ha`` is the minimum mapping unit: no patch of the land use is smaller (a smaller
+#: one merges into its neighbours, which give the cells back at the edge of its larger
+#: patches), 1 ha for artificial surfaces and water (the smallest village or pond a land-cover
+#: map shows), 0.5 ha for the others; a share below it makes one smaller patch.
 DEFAULT_INTERVALS: dict[str, dict[str, Any]] = {
-    "water_bodies":            _W(max_distance=None, max_height_difference=None, max_slope=8.0, min_neighbours=3, patch_ha=60.0),
-    "artificial_surfaces":     _W(max_distance=None, max_height_difference=150.0, max_slope=15.0, min_neighbours=2, patch_ha=40.0, isoline=None),
-    "open_spaces":             _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=3.0),
-    "permanent_crops":         _W(max_distance=None, max_height_difference=None, max_slope=20.0, min_neighbours=2, patch_ha=8.0),
-    "arable_land":             _W(max_distance=None, max_height_difference=None, max_slope=12.0, min_neighbours=2, patch_ha=40.0),
-    "pastures":                _W(max_distance=None, max_height_difference=None, max_slope=25.0, min_neighbours=2, patch_ha=15.0),
-    "shrubs_herbaceous":       _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=4.0),
-    "semi_natural_vegetation": _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=8.0),
-    "forest":                  _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=60.0),
+    "water_bodies":            _W(max_distance=None, max_height_difference=None, max_slope=8.0, min_neighbours=3, patch_ha=60.0, min_patch_ha=1.0),
+    "artificial_surfaces":     _W(max_distance=None, max_height_difference=150.0, max_slope=15.0, min_neighbours=2, patch_ha=40.0, min_patch_ha=1.0, isoline=None),
+    "open_spaces":             _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=3.0, min_patch_ha=0.5),
+    "permanent_crops":         _W(max_distance=None, max_height_difference=None, max_slope=20.0, min_neighbours=2, patch_ha=8.0, min_patch_ha=0.5),
+    "arable_land":             _W(max_distance=None, max_height_difference=None, max_slope=12.0, min_neighbours=2, patch_ha=40.0, min_patch_ha=0.5),
+    "pastures":                _W(max_distance=None, max_height_difference=None, max_slope=25.0, min_neighbours=2, patch_ha=15.0, min_patch_ha=0.5),
+    "shrubs_herbaceous":       _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=4.0, min_patch_ha=0.5),
+    "semi_natural_vegetation": _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=8.0, min_patch_ha=0.5),
+    "forest":                  _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=60.0, min_patch_ha=0.5),
 }
+#: Rules no relaxation gives up (only a share that nothing else can hold breaks them, and the
+#: report says so): artificial surfaces stay below the tree line and off slopes steeper than
+#: TOWN_MAX_SLOPE; arable land and permanent crops stay below the tree line until relaxed.
+TOWN_MAX_SLOPE = 25.0  # degrees
+BELOW_TREE_LINE = ("artificial_surfaces", "arable_land", "permanent_crops", "forest")
 
 DEFAULT_TREE_LINE = 2000.0  # m; the alpine tree line of central Europe (1800-2200 m)
 DEFAULT_ROUGHNESS = 1.0     # random range shrinks by 2**-r per level (r = 1: halves)
@@ -138,6 +156,8 @@ class Controller(_Model):
     height_difference: float | None = Field(None, ge=0, le=100)
     elevation: float | None = Field(None, ge=0, le=100)
     site: float | None = Field(None, ge=0, le=100)
+    near_agriculture: float | None = Field(None, ge=0, le=100, description="nearness to arable land, permanent crops, pastures")
+    near_forest: float | None = Field(None, ge=0, le=100, description="nearness to forest")
     neighbours: float | None = Field(None, ge=0, le=100)
 
 
@@ -148,6 +168,7 @@ class Interval(_Model):
     max_slope: float | None = Field(None, gt=0, le=90, description="degrees")
     min_neighbours: int | None = Field(None, ge=0, le=8, description="range-one neighbours of the same use")
     patch_ha: float | None = Field(None, gt=0, le=100000, description="mean patch size, ha")
+    min_patch_ha: float | None = Field(None, ge=0, le=1000, description="minimum mapping unit: smallest patch, ha")
     isoline: tuple[float, float] | None = Field(None, description="artificial surfaces: [min, max] m for centres")
 
     @field_validator("isoline")

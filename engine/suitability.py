@@ -2,15 +2,24 @@
 
 Per cell: Euclidean distance to the nearest developing centre (m), slope from the Moore
 range-one neighbourhood (degrees), height difference to the nearest centre (m), elevation (m),
-and the count of range-one neighbours of the same land use. Each characteristic maps linearly
-onto [0, 1/k] over all cells of the grid (Axiom 1: min -> 1/k, max -> 0; reversed where more is
-better); a land use's weights sum to k (Definition 4), so total suitability lies in [0, 1] and
-ranks the cells (Axiom 3). The neighbour count changes while land uses are placed, so it is
-added inside the growth kernel (engine.distribute); everything else is computed here.
+distance to agriculture and to forest (m, the report's adjacency rules), and the count of
+range-one neighbours of the same land use. Each characteristic maps linearly onto [0, 1/k]
+over all cells of the grid (Axiom 1: min -> 1/k, max -> 0; reversed where more is better); a
+land use's weights sum to k (Definition 4), so total suitability lies in [0, 1] and ranks the
+cells (Axiom 3). The neighbour count changes while land uses are placed, so it is added inside
+the growth kernel (engine.distribute); the two adjacency distances are measured by
+engine.distribute once agriculture and forest stand (``Suitability.measure_near``); the rest is
+computed here.
+
+Distances saturate: to a centre at DISTANCE_CAP, to agriculture or forest at NEAR_CAP. Beyond
+a town's hinterland every cell is simply far. The window is not the world: there are towns
+beyond it too, so a cell's distance to a centre is at most its distance to the window's edge
+plus EDGE_TOWN. Without both, the farthest cells are the window's corners and edges, and
+forest, which likes far, crowded into the outer band.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -26,6 +35,11 @@ K = len(CHARACTERISTICS)
 CENTRE_MARGIN = 0.08
 CENTRE_MAX_SLOPE = 8.0  # degrees: towns grow from flat ground
 CELLS_PER_CENTRE = 1500  # default: one developing centre per 60 ha of artificial surfaces
+DISTANCE_CAP = 1500.0   # m: the distance characteristic saturates here (a town's hinterland)
+NEAR_CAP = 300.0        # m: so do the adjacency distances (beyond, a cell is not "near")
+EDGE_TOWN = 1000.0      # m beyond the window's edge: where the nearest town outside may lie
+#: The land uses the report's adjacency rules name, per characteristic.
+NEAR = {"near_agriculture": ("arable_land", "permanent_crops", "pastures"), "near_forest": ("forest",)}
 
 
 @njit(cache=True)
@@ -120,15 +134,31 @@ def _spaced(cells, cols, count, spacing):
 
 @dataclass
 class Characteristics:
-    """The static characteristics of every cell (Definition 1: ch_1..ch_3, elevation, site)."""
+    """The characteristics of every cell (Definition 1: ch_1..ch_3, elevation, site, and the
+    adjacency distances once measured; None before: no cell nearer than another)."""
     distance: np.ndarray           # m to the nearest developing centre
     slope: np.ndarray              # degrees
     height_difference: np.ndarray  # |z - z(nearest centre)|, m
     elevation: np.ndarray          # m
     site: dict[str, np.ndarray]    # land use -> site quality in [0, 1]
+    near_agriculture: np.ndarray | None = None  # m to arable land, permanent crops or pastures (capped)
+    near_forest: np.ndarray | None = None       # m to forest (capped)
+    cellsize: float = 20.0                      # m
+    _capped: np.ndarray | None = field(default=None, init=False, repr=False)
 
-    def get(self, name: str, land_use: str) -> np.ndarray:
-        return self.site[land_use] if name == "site" else getattr(self, name)
+    def get(self, name: str, land_use: str) -> np.ndarray | None:
+        """The characteristic as suitability sees it (distances saturated)."""
+        if name == "site":
+            return self.site[land_use]
+        if name == "distance":
+            if self._capped is None:
+                rows, cols = self.distance.shape
+                r = np.minimum(np.arange(rows), np.arange(rows)[::-1])[:, None]
+                c = np.minimum(np.arange(cols), np.arange(cols)[::-1])[None, :]
+                edge = (np.minimum(r, c) + 0.5) * self.cellsize + EDGE_TOWN
+                self._capped = np.minimum(np.minimum(self.distance, edge), DISTANCE_CAP).astype(np.float32)
+            return self._capped
+        return getattr(self, name)
 
 
 SITE_ROUGHNESS = 0.7  # rougher than terrain: soils and ownership change over a few fields
@@ -152,7 +182,11 @@ def characteristics(dem: np.ndarray, slope: np.ndarray, centres: np.ndarray, cel
     hdiff = np.abs(dem - dem[ir, ic])
     site = site_fields(dem.shape, rng)
     return Characteristics(dist.astype(np.float32), slope, hdiff.astype(np.float32),
-                           dem.astype(np.float32), site)
+                           dem.astype(np.float32), site, cellsize=float(cellsize))
+
+
+#: The static characteristics, in the order _weighted_sum takes them.
+STATIC = ("distance", "slope", "height_difference", "elevation", "site", "near_agriculture", "near_forest")
 
 
 class Suitability:
@@ -162,40 +196,70 @@ class Suitability:
 
     def __init__(self, ch: Characteristics, controllers: dict, directions: dict, jitter: np.ndarray):
         self.ch, self.controllers, self.directions, self.jitter = ch, controllers, directions, jitter
-        self._range = {name: (float(ch.get(name, "").min()), float(ch.get(name, "").max()))
-                       for name in CHARACTERISTICS if name not in ("site", "neighbours")}
+        self._range: dict[str, tuple[float, float]] = {}
         self._static: dict[str, np.ndarray] = {}
+
+    def measure_near(self, lu: np.ndarray, name: str, extra: np.ndarray | None = None) -> None:
+        """Measure adjacency characteristic ``name`` (NEAR) on land-use map ``lu`` (codes):
+        the distance to its land uses' cells, or to ``extra`` cells (ground they will take),
+        capped at NEAR_CAP. Suitabilities that weigh it are recomputed when next asked."""
+        from .landuse import CODES
+        target = np.isin(lu, [CODES[k] for k in NEAR[name]])
+        if extra is not None:
+            target |= extra
+        if target.any():
+            d = distance_transform_edt(~target, sampling=self.ch.cellsize)
+            value = np.minimum(d, NEAR_CAP).astype(np.float32)
+        else:
+            value = None
+        setattr(self.ch, name, value)
+        self._range.pop(name, None)
+        for key in [k for k in self._static if self.controllers[k][name] > 0]:
+            del self._static[key]
+
+    def _span(self, name: str) -> tuple[float, float]:
+        if name == "site":
+            return 0.0, 1.0  # site fields span [0, 1]
+        if name not in self._range:
+            v = self.ch.get(name, "")
+            self._range[name] = (0.0, 0.0) if v is None else (float(v.min()), float(v.max()))
+        return self._range[name]
 
     def static(self, key: str) -> np.ndarray:
         """Sum of weight * S over the static characteristics, in [0, 1 - w_neighbours / k]."""
         if key not in self._static:
             weights, dirs = self.controllers[key], self.directions[key]
             # S = a * value + b for each characteristic (Axiom 1), summed in one pass
-            coef = np.zeros((5, 2), np.float32)
-            for i, name in enumerate(("distance", "slope", "height_difference", "elevation", "site")):
-                lo, hi = self._range.get(name, (0.0, 1.0))  # site fields span [0, 1]
+            coef = np.zeros((len(STATIC), 2), np.float32)
+            ch = self.ch
+            values = []
+            for i, name in enumerate(STATIC):
+                lo, hi = self._span(name)
                 w = weights[name]
-                if hi <= lo:
+                v = ch.get(name, key)
+                values.append(v if v is not None and w > 0 else self.jitter)
+                if hi <= lo or v is None:
                     coef[i] = (0.0, w / K)
                 elif dirs[name] > 0:
                     coef[i] = (w / ((hi - lo) * K), -w * lo / ((hi - lo) * K))
                 else:
                     coef[i] = (-w / ((hi - lo) * K), w * hi / ((hi - lo) * K))
-            ch = self.ch
-            self._static[key] = _weighted_sum(ch.distance, ch.slope, ch.height_difference, ch.elevation,
-                                              ch.site[key], self.jitter, coef)
+                if w <= 0:
+                    coef[i] = (0.0, 0.0)
+            self._static[key] = _weighted_sum(*values, self.jitter, coef)
         return self._static[key]
 
 
 @njit(cache=True)
-def _weighted_sum(d, s, h, e, site, jitter, coef):
+def _weighted_sum(d, s, h, e, site, na, nf, jitter, coef):
     rows, cols = d.shape
     out = np.empty((rows, cols), np.float32)
-    b = coef[0, 1] + coef[1, 1] + coef[2, 1] + coef[3, 1] + coef[4, 1]
+    b = coef[0, 1] + coef[1, 1] + coef[2, 1] + coef[3, 1] + coef[4, 1] + coef[5, 1] + coef[6, 1]
     for r in range(rows):
         for c in range(cols):
             out[r, c] = (jitter[r, c] + b + coef[0, 0] * d[r, c] + coef[1, 0] * s[r, c]
-                         + coef[2, 0] * h[r, c] + coef[3, 0] * e[r, c] + coef[4, 0] * site[r, c])
+                         + coef[2, 0] * h[r, c] + coef[3, 0] * e[r, c] + coef[4, 0] * site[r, c]
+                         + coef[5, 0] * na[r, c] + coef[6, 0] * nf[r, c])
     return out
 
 

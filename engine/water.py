@@ -109,12 +109,42 @@ def place_water(dem: np.ndarray, routing: np.ndarray | None, count: int, cellsiz
     order = np.argsort(-key.ravel(), kind="stable")[:river_cells]
     river = np.zeros(dem.size, bool)
     river[order] = True
-    river = river.reshape(dem.shape)
+    river = whole_rivers(river.reshape(dem.shape), key, water.mask, min_patch_cells(cellsize))
     water.river = river
     water.mask |= river
     water.main_river_km = main_river_length(flow, river, cellsize)
     _drain(dem, flow, lakes)
     return water
+
+
+def min_patch_cells(cellsize: float) -> int:
+    """Water's minimum mapping unit in cells (engine.spec: min_patch_ha, 1 ha by default)."""
+    from .spec import DEFAULT_INTERVALS
+    return max(2, int(np.ceil(DEFAULT_INTERVALS["water_bodies"]["min_patch_ha"] * 1e4 / cellsize ** 2 - 1e-9)))
+
+
+def whole_rivers(river: np.ndarray, key: np.ndarray, lakes: np.ndarray, min_cells: int) -> np.ndarray:
+    """River pieces smaller than ``min_cells`` (a stretch cut off by the grid's edge, a rill
+    of its own) give their cells to the larger ones: the next cells by key that touch them,
+    else their lowest-keyed banks; the count stays."""
+    from scipy.ndimage import binary_dilation, label
+    eight = np.ones((3, 3), bool)
+    for _ in range(8):
+        labels, n = label(river | lakes, eight)
+        sizes = np.bincount(labels.ravel())
+        small = (sizes < min_cells) & (np.arange(sizes.size) > 0)
+        if n <= 1 or not small[1:].any() or small[1:].all():
+            return river
+        cut = small[labels] & river
+        river = river & ~cut
+        owe = int(cut.sum())
+        touch = binary_dilation(river | lakes, eight) & ~river & ~lakes & ~cut
+        cells = np.flatnonzero(touch.ravel())
+        cells = cells[np.argsort(-key.ravel()[cells], kind="stable")][:owe]
+        river.ravel()[cells] = True
+        if cells.size < owe:  # nothing touches: the pieces stay
+            river.ravel()[np.flatnonzero(cut.ravel())[:owe - cells.size]] = True
+    return river
 
 
 @njit(cache=True)
@@ -179,12 +209,12 @@ def _lakes(dem, routing, flow, count, water, cellsize) -> int:
     left = count
     below_lake = np.zeros(dem.shape, bool)
     tried = 0
-    while left > 0 and tried < MAX_SITES:
+    while left >= min_patch_cells(cellsize) and tried < MAX_SITES:  # a smaller rest goes to the rivers
         free = inner & (water.lakes == 0) & ~_near(water.lakes > 0, 2) & ~below_lake
         if not free.any():
             break
         need = min(left, max(1, int(area_cells[free].max() / LAKE_CATCHMENT)))
-        smallest = min(need, LAKE_MIN_CELLS)
+        smallest = max(min(need, LAKE_MIN_CELLS), min_patch_cells(cellsize))
         sites = np.flatnonzero((free & (area_cells >= need * LAKE_CATCHMENT)).ravel())
         sites = sites[np.argsort(routing.ravel()[sites], kind="stable")]
         placed = False

@@ -22,10 +22,14 @@ def suit():
     plan = Plan(preset_spec("DE14"))
     slope = slope_degrees(ls.dem, ls.cellsize)
     ch = characteristics(ls.dem, slope, ls.centres, ls.cellsize, np.random.default_rng(0))
-    return Suitability(ch, plan.controllers, DIRECTIONS, np.zeros(ls.dem.shape, np.float32)), plan
+    s = Suitability(ch, plan.controllers, DIRECTIONS, np.zeros(ls.dem.shape, np.float32))
+    s.measure_near(ls.baseline.landuse, "near_agriculture")
+    s.measure_near(ls.baseline.landuse, "near_forest")
+    return s, plan
 
 
-@pytest.mark.parametrize("key", ["arable_land", "forest", "water_bodies", "shrubs_herbaceous"])
+@pytest.mark.parametrize("key", ["arable_land", "forest", "water_bodies", "shrubs_herbaceous",
+                                 "semi_natural_vegetation"])
 def test_static_suitability_is_definition_4_over_axiom_1(suit, key):
     s, plan = suit
     w = plan.controllers[key]
@@ -36,6 +40,34 @@ def test_static_suitability_is_definition_4_over_axiom_1(suit, key):
     np.testing.assert_allclose(got, expected, atol=2e-5)
     # with the best neighbour term (eight of the same use) total suitability stays in [0, 1]
     assert got.min() >= -1e-6 and got.max() + w["neighbours"] / K <= 1 + 1e-5
+
+
+def test_adjacency_distances_are_measured_and_capped(suit):
+    """Distance to agriculture and to forest (the report's adjacency rules), saturated at NEAR_CAP."""
+    from engine.landuse import CODES
+    from engine.suitability import NEAR_CAP
+    s, _ = suit
+    lu = preset_landscape("DE14").baseline.landuse
+    forest = lu == CODES["forest"]
+    assert (s.ch.near_forest[forest] == 0).all() and s.ch.near_forest.max() <= NEAR_CAP
+    rr, cc = np.nonzero(forest)
+    r, c = np.argwhere(~forest)[len(rr) // 3]  # one cell off forest: its distance by brute force
+    d = np.hypot(rr - r, cc - c).min() * ls_cellsize()
+    assert s.ch.near_forest[r, c] == pytest.approx(min(d, NEAR_CAP), rel=1e-5)
+
+
+def ls_cellsize():
+    return preset_landscape("DE14").cellsize
+
+
+def test_distance_saturates_in_the_hinterland_and_at_the_edge(suit):
+    """Suitability sees the distance to a centre capped at DISTANCE_CAP and at the distance to
+    the window's edge plus EDGE_TOWN (towns lie beyond the window too)."""
+    from engine.suitability import DISTANCE_CAP, EDGE_TOWN
+    s, _ = suit
+    seen = s.ch.get("distance", "forest")
+    assert seen.max() <= DISTANCE_CAP and (seen <= s.ch.distance + 1e-3).all()
+    assert (seen[0, :] <= 0.5 * ls_cellsize() + EDGE_TOWN + 1e-3).all()
 
 
 def test_characteristics_are_measured_as_defined(suit):
