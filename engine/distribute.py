@@ -576,7 +576,7 @@ def _clear_above_tree_line(lu: np.ndarray, above: np.ndarray, suit: Suitability)
 
 # --- the minimum mapping unit ---------------------------------------------------------------
 
-SIEVE_ROUNDS = 4
+SIEVE_ROUNDS = 3
 
 
 def sieve(lu: np.ndarray, mmu: dict[int, int], above: np.ndarray, steep: np.ndarray,
@@ -693,14 +693,14 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
             if 0 <= rr < rows and 0 <= cc < cols:
                 seen[flat[rr * cols + cc]] = False
     border = np.zeros((n_small, 256), np.int64)
-    barred = np.zeros((n_small, 256), np.bool_)  # a cell of the patch that code may not take
+    high = np.zeros(n_small, np.bool_)  # a cell of the patch above the tree line
+    rough = np.zeros(n_small, np.bool_)  # a steep cell
     for cell in range(rows * cols):
         i = small[lab[cell]]
         if i < 0:
             continue
-        for code in range(1, 256):
-            if (below_only[code] and above[cell]) or (gentle_only[code] and steep[cell]):
-                barred[i, code] = True
+        high[i] |= above[cell]
+        rough[i] |= steep[cell]
         r, c = cell // cols, cell % cols
         for k in range(8):
             rr = r + _OFFS_R[k]
@@ -717,7 +717,8 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
             continue
         best = 0
         for code in range(1, 256):
-            if (border[i, code] > 0 and not fixed[code] and not barred[i, code]
+            barred = (below_only[code] and high[i]) or (gentle_only[code] and rough[i])
+            if (border[i, code] > 0 and not fixed[code] and not barred
                     and capacity[codes[p], code] >= sizes[p]):
                 if best == 0 or border[i, code] > border[i, best]:
                     best = code
