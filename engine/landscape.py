@@ -2,7 +2,7 @@
 distribution and policy together.
 
 Data flow: spec -> terrain (DEM) -> developing centres and characteristics -> baseline
-distribution -> policy cases -> report. Grids and views are made from the Landscape.
+distribution -> roads -> policy cases (roads kept) -> report. Grids and views are made from the Landscape.
 """
 from __future__ import annotations
 
@@ -16,8 +16,9 @@ from . import __version__
 from .distribute import distribute_baseline, distribute_subs, field_ids, largest_remainder
 from .errors import GridError
 from .grids import Header, lower_left
-from .landuse import CODES, KEYS, LAND_USES, SUB_BY_CODE, SUB_LAND_USES
+from .landuse import CODES, KEYS, LAND_USES, ROAD_CODE, SUB_BY_CODE, SUB_LAND_USES
 from .policy import derive_policy, rule_warnings
+from .roads import Roads, lay_roads, road_network
 from .spec import CELLSIZE, DIRECTIONS, ELEVATION_CLASSES, LandscapeSpec, resolve, spec_key
 from .suitability import Suitability, characteristics, default_centre_count, developing_centres, slope_degrees
 from .terrain import artificial_dem, class_shares, network_step
@@ -163,13 +164,21 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     if base_grid is None:
         base_lu = distribute_baseline(requested["baseline"], suit, centres, plan, _rng(seed, "baseline"),
                                       notes, water=water.mask)
+        # 4b. roads between the centres and out of the tile, inside the artificial share
+        roads = road_network(dem, slope, centres, base_lu == CODES["water_bodies"],
+                             base_lu == CODES["artificial_surfaces"], spec.tree_line,
+                             requested["baseline"]["artificial_surfaces"])
+        base_lu, road_notes = lay_roads(base_lu, roads.mask, suit.static("artificial_surfaces"),
+                                        CODES["artificial_surfaces"], CODES["water_bodies"])
+        notes += roads.notes + road_notes
     else:
         base_lu = base_grid
+        roads = None
     fields = None
     if any(len(w) > 1 for sw in plan.sub_weights.values() for k, w in sw.items() if k != "forest"):
         fields = field_ids(dem.shape, _rng(seed, "subs"))
-    scenarios = {"baseline": Scenario("baseline", base_lu, distribute_subs(base_lu, plan.sub_weights["baseline"], dem, fields),
-                                      None, requested["baseline"], _counts(base_lu))}
+    base_sub = _with_roads(distribute_subs(base_lu, plan.sub_weights["baseline"], dem, fields), roads, base_lu)
+    scenarios = {"baseline": Scenario("baseline", base_lu, base_sub, None, requested["baseline"], _counts(base_lu))}
     warnings: list[str] = []
 
     # 5. policy cases
@@ -177,8 +186,10 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
         warnings += rule_warnings(name, requested["baseline"], requested[name])
         # seeded by what the policy asks, so two policies asking the same get the same map
         asked = int.from_bytes(hashlib.sha256(repr(sorted(requested[name].items())).encode()).digest()[:8], "little")
-        lu, changes, transitions = derive_policy(base_lu, requested[name], suit, plan, _rng(seed, "policy", asked), name, notes)
-        subs = distribute_subs(lu, plan.sub_weights[name], dem, fields, keep=scenarios["baseline"].sub)
+        lu, changes, transitions = _policy_keeping_roads(base_lu, requested[name], suit, plan,
+                                                         _rng(seed, "policy", asked), name, notes, roads)
+        subs = _with_roads(distribute_subs(lu, plan.sub_weights[name], dem, fields, keep=scenarios["baseline"].sub),
+                           roads, lu)
         scenarios[name] = Scenario(name, lu, subs, changes, requested[name], _counts(lu), transitions)
 
     xll, yll = (header_in.xllcorner, header_in.yllcorner) if header_in else lower_left(*plan.location, dem.shape, cellsize)
@@ -189,6 +200,32 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     ls.report = build_report(ls, plan, notes, warnings)
     ls.report["terrain"] = terrain_report(ls.dem, cellsize, water, terrain, plan.elevation or None)
     return ls
+
+
+#: Grid value that hides kept road cells from the policy algorithm (not a land-use code).
+_KEPT_ROAD = np.uint8(10)
+
+
+def _policy_keeping_roads(base_lu, counts, suit, plan, rng, name, notes, roads: Roads | None):
+    """derive_policy with the road cells left alone: they are hidden from it (another code, and
+    their cells taken out of the artificial count), so a policy keeps every road its artificial
+    share holds, most important links first."""
+    if roads is None or roads.order.size == 0:
+        return derive_policy(base_lu, counts, suit, plan, rng, name, notes)
+    kept = roads.order[:counts["artificial_surfaces"]]
+    hidden = base_lu.copy()
+    hidden.ravel()[kept] = _KEPT_ROAD
+    lu, changes, transitions = derive_policy(hidden, {**counts, "artificial_surfaces": counts["artificial_surfaces"] - kept.size},
+                                             suit, plan, rng, name, notes)
+    lu.ravel()[kept] = CODES["artificial_surfaces"]
+    return lu, changes, transitions
+
+
+def _with_roads(sub: np.ndarray, roads: Roads | None, lu: np.ndarray) -> np.ndarray:
+    """The sub-land-use map with road cells (still artificial) as ROAD_CODE."""
+    if roads is not None:
+        sub[roads.mask & (lu == CODES["artificial_surfaces"])] = ROAD_CODE
+    return sub
 
 
 def _terrain(plan, external: ExternalGrids, notes: list[str]):

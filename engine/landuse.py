@@ -139,19 +139,29 @@ _SUBS: dict[str, list[tuple[str, str]]] = {
 }
 
 
+#: Sub-land-uses the generator makes itself, first of their land use (never in a spec's shares):
+#: the road network (engine.roads) inside the artificial surfaces.
+_GENERATED_SUBS: dict[str, list[tuple[str, str]]] = {
+    "artificial_surfaces": [("road_network", "Road and rail networks (CLC 122)")],
+}
+
+
 def _build_subs() -> tuple[SubLandUse, ...]:
     out = []
     for lu in LAND_USES:
         out.append(SubLandUse(lu.key, lu.key, lu.code * 100, lu.label))
-        for i, (key, label) in enumerate(_SUBS.get(lu.key, []), start=1):
+        for i, (key, label) in enumerate(_GENERATED_SUBS.get(lu.key, []) + _SUBS.get(lu.key, []), start=1):
             out.append(SubLandUse(key, lu.key, lu.code * 100 + i, label))
     return tuple(out)
 
 
-#: Every sub-land-use, the nine generic ones (code ``parent * 100``) included: 46 in all,
-#: the report's "up to 46 land uses".
+#: Every sub-land-use, the nine generic ones (code ``parent * 100``) included: the report's "up
+#: to 46 land uses", and the road network.
 SUB_LAND_USES: tuple[SubLandUse, ...] = _build_subs()
 SUB_BY_KEY: dict[str, SubLandUse] = {s.key: s for s in SUB_LAND_USES}
 SUB_BY_CODE: dict[int, SubLandUse] = {s.code: s for s in SUB_LAND_USES}
+#: Sub-land-use code of road cells (artificial surfaces' first: 101): baseline and policy
+#: cases keep them.
+ROAD_CODE: int = SUB_BY_KEY["road_network"].code
 #: The 41 named SIAT sub-land-uses (not the generic ones) -> parent land use.
 SIAT_SUB_PARENT: dict[str, str] = {k: p for p, subs in _SUBS.items() for k, _ in subs}
