@@ -20,10 +20,12 @@ from .encode import LegendEntry, encode
 from .lighting import lighting, view_block
 from .meshes import APRON_LEVELLING_M
 from .plan import View, plan_view
-from .scene import SceneCache
+from .scene import ROAD_CELL, SceneCache
 from .styles import STYLES
 from .surface import bilinear
 
+#: The legend's entry for roads (sub-land-use road_network).
+ROAD_LABEL = "Roads"
 #: Land uses covering less than this share of the cells in view stay out of the legend.
 LEGEND_MIN_SHARE = 0.005
 
@@ -97,6 +99,8 @@ def _legend(data, cam: Camera, highlight: bool, palette: dict[int, tuple]) -> li
     least = LEGEND_MIN_SHARE * inside.sum()
     order = [int(k) for k in np.argsort(-counts, kind="stable") if counts[k] >= least]
     entries = [LegendEntry(BY_CODE[k].label, palette[k]) for k in order if k in BY_CODE]
+    if data.roads[r, c].ravel()[inside].any():  # thin, so listed whatever their share
+        entries.append(LegendEntry(ROAD_LABEL, palette[ROAD_CELL]))
     if highlight and data.changed[r, c].ravel()[inside].any():
         entries.append(LegendEntry("Changed from baseline", CHANGED_RGB))
     return entries

@@ -20,11 +20,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..flight import SingleFlight
-from ..landuse import CODES
+from ..landuse import CODES, ROAD_CODE
 from .instances import FLAT_ROOFS_SOUTH_OF, TILE, place_instances
 from .meshes import TerrainMesh, apron_mesh, terrain_mesh
 from .parcels import parcels
 from .surface import edge_distance, level_water, normal_map, sun_shadows
+
+#: The cell texture's land use of a road cell (sub-land-use ROAD_CODE): the shaders draw its
+#: carriageway (realistic_terrain, schematic_terrain), no parcel, tree or house stands on it.
+ROAD_CELL = 10
+#: Directions of a road cell's links to its neighbours, bit i for (row, col) offset ROAD_DIRS[i]:
+#: E, NE, N, NW, W, SW, S, SE (row 0 is north), as the shaders read them.
+ROAD_DIRS = ((0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0), (1, 1))
 
 #: Terrain chunk variants (bits): a chunk with water, one reaching the tree line.
 TERRAIN_WATER, TERRAIN_ALPINE = 1, 2
@@ -43,12 +50,15 @@ class SceneData:
     heights: np.ndarray      # float32 (rows, cols), water levelled
     normals: np.ndarray      # uint8 (rows, cols, 4): normal x, y (see normal_map)
     cells: np.ndarray        # uint8 (rows, cols, 4): land use | changed << 7, sub-land-use shown,
-                             # parcel bits (see parcels()), distance to the patch edge
+                             # parcel bits (see parcels()), distance to the patch edge (at most
+                             # 15) | road corners << 4 (see road_corners); a road cell: ROAD_CELL,
+                             # its verge's land use, its links (see road_cells), the same
     instances: np.ndarray    # float32 (n, INSTANCE_FLOATS), sorted by (group, tile, rank)
     ranges: np.ndarray       # int64 (groups, tiles, 2): first instance and count
     tile_max_height: np.ndarray  # float32 (groups, tiles): tallest instance (LOD choice)
     tile_boxes: np.ndarray   # float32 (tiles, 6): xmin, ymin, zmin, xmax, ymax, zmax
     landuse: np.ndarray      # uint8 (rows, cols), as given
+    roads: np.ndarray        # bool (rows, cols): road cells
     changed: np.ndarray      # bool (rows, cols)
     tree_line: float
 
@@ -63,17 +73,24 @@ def build_scene(landscape, scenario: str) -> SceneData:
     seed = int(landscape.spec.seed)
     heights = level_water(np.asarray(landscape.dem, np.float32), landuse, cs)
     changed = np.zeros((rows, cols), bool) if sc.changes is None else np.asarray(sc.changes) != 0
-    edge = edge_distance(landuse)
+    roads = sub == ROAD_CODE
+    drawn = np.where(roads, np.uint8(ROAD_CELL), landuse)   # roads apart: no parcels, trees, houses
+    edge = edge_distance(drawn)
 
     cells = np.empty((rows, cols, 4), np.uint8)
-    shown, bits = parcels(landuse, np.where(sub // 100 == landuse, sub % 100, 0), seed)
-    cells[..., 0] = landuse | (changed.astype(np.uint8) << 7)
+    shown, bits = parcels(drawn, np.where(sub // 100 == landuse, sub % 100, 0), seed)
+    corners = np.zeros((rows, cols), np.uint8)
+    if roads.any():
+        verge, links = road_cells(drawn, roads)
+        shown, bits = np.where(roads, verge, shown), np.where(roads, links, bits)
+        corners = road_corners(links)
+    cells[..., 0] = drawn | (changed.astype(np.uint8) << 7)
     cells[..., 1] = shown
     cells[..., 2] = bits
-    cells[..., 3] = edge
+    cells[..., 3] = np.minimum(edge, 15) | (corners << 4)
 
     instances, ranges, tallest = place_instances(
-        landuse, sub, edge, heights, changed, seed=seed, cellsize=cs, tree_line=float(landscape.tree_line),
+        drawn, sub, edge, heights, changed, seed=seed, cellsize=cs, tree_line=float(landscape.tree_line),
         flat_roofs=landscape.lat < FLAT_ROOFS_SOUTH_OF)
 
     # tile boxes: terrain range plus the tallest instance
@@ -89,8 +106,54 @@ def build_scene(landscape, scenario: str) -> SceneData:
                      normals=normal_map(heights, cs), cells=cells,
                      instances=instances, ranges=ranges,
                      tile_max_height=tallest, tile_boxes=boxes.astype(np.float32),
-                     landuse=landuse, changed=changed,
+                     landuse=landuse, roads=roads, changed=changed,
                      tree_line=float(landscape.tree_line))
+
+
+def road_cells(drawn: np.ndarray, roads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per road cell, the land use its verge shows (the commonest land use among its
+    neighbours, water and roads aside; pastures if none) and its links (bits of ROAD_DIRS): to
+    each road neighbour beside it, and diagonally only where no road cell beside both turns the
+    corner (a staircase of cells is drawn as one diagonal road)."""
+    pad = np.pad(drawn, 1, mode="edge")
+    road = np.pad(roads, 1)
+    r, c = np.nonzero(roads)
+    r, c = r + 1, c + 1
+    votes = np.zeros((r.size, 16), np.int64)
+    links = np.zeros(r.size, np.uint8)
+    rows = np.arange(r.size)
+    for i, (dr, dc) in enumerate(ROAD_DIRS):
+        nb = pad[r + dr, c + dc]
+        ok = (nb != ROAD_CELL) & (nb != CODES["water_bodies"])
+        votes[rows[ok], nb[ok]] += 1
+        joined = road[r + dr, c + dc]
+        if dr and dc:
+            joined &= ~road[r + dr, c] & ~road[r, c + dc]
+        links |= joined.astype(np.uint8) << i
+    # a road's end on the edge of the landscape leaves it
+    rows_n, cols_n = drawn.shape
+    end = np.bitwise_count(links) == 1 if hasattr(np, "bitwise_count") else np.unpackbits(links[:, None], axis=1).sum(1) == 1
+    for i, out in ((2, r == 1), (6, r == rows_n), (4, c == 1), (0, c == cols_n)):
+        links |= ((end & out).astype(np.uint8) << i)
+    verge = np.where(votes.max(axis=1) > 0, np.argmax(votes, axis=1), CODES["pastures"]).astype(np.uint8)
+    out_verge, out_links = np.zeros(drawn.shape, np.uint8), np.zeros(drawn.shape, np.uint8)
+    out_verge[roads], out_links[roads] = verge, links
+    return out_verge, out_links
+
+
+def road_corners(links: np.ndarray) -> np.ndarray:
+    """Per cell, the corners (bits NE, NW, SW, SE) that a diagonal road link passes through:
+    the carriageway spills over them into the two cells beside the link, which draw it too."""
+    rows, cols = links.shape
+    out = np.zeros((rows + 2, cols + 2), np.uint8)
+    ne = np.pad((links >> 1) & 1, 1).astype(bool)   # a link to (r - 1, c + 1)
+    nw = np.pad((links >> 3) & 1, 1).astype(bool)   # a link to (r - 1, c - 1)
+    NE, NW, SW, SE = 1, 2, 4, 8
+    out[:-1, :] |= np.where(ne[1:, :], SE, 0).astype(np.uint8)     # the cell north: its SE corner
+    out[:, 1:] |= np.where(ne[:, :-1], NW, 0).astype(np.uint8)     # the cell east: its NW corner
+    out[:-1, :] |= np.where(nw[1:, :], SW, 0).astype(np.uint8)     # the cell north: its SW corner
+    out[:, :-1] |= np.where(nw[:, 1:], NE, 0).astype(np.uint8)     # the cell west: its NE corner
+    return out[1:-1, 1:-1]
 
 
 def chunk_boxes(data: SceneData, mesh: TerrainMesh) -> tuple[np.ndarray, np.ndarray]:

@@ -47,6 +47,8 @@ const vec4 PATTERN[64] = vec4[64](
     vec4(9.0, 0.1, 6.67, 0.2), vec4(9.0, 0.1, 2.5, 0.55), vec4(9.0, 0.2, 1.0, 0.0), vec4(9.0, 0.1, 2.5, 0.55),
     vec4(9.0, 0.1, 2.5, 0.55), vec4(9.0, 0.1, 1.6, 0.35), NONE, NONE, NONE, NONE, NONE, NONE);
 
+const vec3 ASPHALT = vec3(0.30, 0.30, 0.31);
+
 // parcel margins per land use: rgb, width (m): field grass strips, hedges, streets
 const vec4 MARGIN[10] = vec4[10](
     vec4(0.0), vec4(0.34, 0.34, 0.36, 3.0), vec4(0.42, 0.50, 0.25, 1.2), vec4(0.42, 0.50, 0.25, 1.0),
@@ -58,22 +60,30 @@ void main() {
     vec4 surface = surface_at(p);
     vec3 n = surface_normal(surface);
     float slope = 1.0 - n.z;                    // 0 flat .. ~0.3 at 45 degrees
-    uvec4 cell = terrain_cell(p);
-    uint lu = cell.r & 127u;
+    ivec2 ij;
+    uvec4 cell = terrain_cell(p, ij);
+    bool on_road = (cell.r & 127u) == 10u;
+    float road = on_road ? road_cover(p, ij, cell.b, fp) : road_corner_cover(p, ij, cell.a >> 4, fp);
+    // a road cell is its verge's land use (generic, without parcels) beneath the carriageway
+    uint lu = on_road ? cell.g : cell.r & 127u;
+    uint crop = on_road ? 0u : cell.g;
+    uint bits = on_road ? 0u : cell.b;
     bool changed = (cell.r & 128u) != 0u;
-    int idx = lu == 2u ? 16 + int(cell.g) : (lu == 3u ? 48 + int(cell.g) : int(lu));
+    int idx = lu == 2u ? 16 + int(crop) : (lu == 3u ? 48 + int(crop) : int(lu));
     vec4 C = COLOUR[idx], P = PATTERN[idx], M = MARGIN[lu];
-    float shade = float(cell.b >> 5) / 7.0;
+    float shade = float(bits >> 5) / 7.0;
 
     float noise = fbm(p / P.x, fp / P.x);
     vec3 col = C.rgb * (1.0 + 2.0 * P.y * (noise - 0.5)) * (0.93 + 0.14 * shade);
-    float across = (cell.b & 16u) != 0u ? p.x : p.y;
+    float across = (bits & 16u) != 0u ? p.x : p.y;
     col *= 1.0 + P.w * (stripes(across / P.z, C.w, fp / P.z) - C.w);
     // gardens among the houses, greener towards the edge of town
-    col = mix(col, vec3(0.33, 0.45, 0.21), (lu == 1u ? 1.0 : 0.0) * smoothstep(0.5, 0.62, noise) * (cell.a < 2u ? 0.9 : 0.5));
+    col = mix(col, vec3(0.33, 0.45, 0.21), (lu == 1u ? 1.0 : 0.0) * smoothstep(0.5, 0.62, noise) * ((cell.a & 15u) < 2u ? 0.9 : 0.5));
     // a margin of width M.w: the share of the pixel it covers
-    float margin = clamp((M.w - parcel_edge_distance(p, cell.b)) / fp + 0.5, 0.0, 1.0) * clamp(2.0 * M.w / fp, 0.0, 1.0);
+    float margin = clamp((M.w - parcel_edge_distance(p, bits)) / fp + 0.5, 0.0, 1.0) * clamp(2.0 * M.w / fp, 0.0, 1.0);
     col = mix(col, M.rgb, 0.75 * margin * step(0.01, M.w));
+    // the carriageway: asphalt, a little worn
+    col = mix(col, ASPHALT * (0.92 + 0.16 * noise), road);
 
     // open land: rock, lighter scree on the steeper ground
     vec3 rock = vec3(0.55, 0.53, 0.50) * (0.85 + 0.3 * noise);
@@ -97,7 +107,7 @@ void main() {
     vec3 refl = reflect(view, wn);
     float fresnel = 0.03 + 0.97 * pow(1.0 - max(-dot(view, wn), 0.0), 5.0);
     vec3 sky = u_forward.w > 0.5 ? u_background.rgb : mix(u_horizon.rgb, u_zenith.rgb, sqrt(clamp(refl.z, 0.0, 1.0)));
-    vec3 deep = mix(vec3(0.12, 0.25, 0.24), vec3(0.04, 0.12, 0.18), clamp(float(cell.a) / 4.0, 0.0, 1.0));
+    vec3 deep = mix(vec3(0.12, 0.25, 0.24), vec3(0.04, 0.12, 0.18), clamp(float(cell.a & 15u) / 4.0, 0.0, 1.0));
     vec3 lake = mix(deep * (0.5 + 0.5 * u_sun.w) * (0.85 + 0.3 * noise), sky, fresnel)
               + u_sun_rgb.rgb * pow(max(dot(refl, u_sun.xyz), 0.0), 300.0) * 2.0 * u_sun.w;
     float wet = lu == 9u ? 1.0 : 0.0;

@@ -14,6 +14,7 @@ const vec3 PALETTE[10] = vec3[10](
     vec3(0.56, 0.76, 0.62),   // semi-natural vegetation
     vec3(0.84, 0.83, 0.80),   // open spaces
     vec3(0.55, 0.76, 0.90));  // water bodies
+const vec3 ROAD_RGB = vec3(0.98, 0.97, 0.93);   // roads: white carriageways, inked either side
 
 const float DEPTH_LOG_RANGE = 12.3;   // ln(200 km / 1 m)
 const float SMALL_PX = 16.0;          // trees and houses smaller than this get no outline

@@ -22,7 +22,7 @@ void main() {
     int r = id / cols, c = id - r * cols;
     float h = texelFetch(u_heights, ivec2(c, r), 0).r;
     uint lu = texelFetch(u_cells, ivec2(c, r), 0).r & 127u;
-    v_fray = lu >= 4u ? 1.0 : 0.0;   // pastures, forest, shrubs, semi-natural, open, water
+    v_fray = lu >= 4u && lu <= 9u ? 1.0 : 0.0;   // pastures, forest, shrubs, semi-natural, open, water
     v_ground = h;
     v_world = vec3((float(c) + 0.5) * u_grid.z, (float(rows - r) - 0.5) * u_grid.z, h - drop);
     vec3 d = v_world - u_eye.xyz;
