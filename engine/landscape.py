@@ -58,6 +58,7 @@ class Landscape:
     cellsize: float = CELLSIZE
     report: dict = field(default_factory=dict)
     water: Water | None = None   # rivers and lakes as placed (None: water from a baseline grid)
+    roads: Roads | None = None   # the road network as laid (None: land use from a baseline grid)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -196,7 +197,7 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     ls = Landscape(spec=spec, key=spec_key(spec, external.digest() if (external.dem or external.baseline) else b""),
                    dem=dem, scenarios=scenarios, centres=centres, xll=xll, yll=yll,
                    lat=plan.location[0], lon=plan.location[1], tree_line=spec.tree_line, cellsize=cellsize,
-                   water=water)
+                   water=water, roads=roads)
     ls.report = build_report(ls, plan, notes, warnings)
     ls.report["terrain"] = terrain_report(ls.dem, cellsize, water, terrain, plan.elevation or None)
     return ls

@@ -3,7 +3,8 @@ linked to the edge of the tile, laid inside the artificial share.
 
 The network is the minimum spanning tree of the centres under a travel cost that rises steeply
 with slope (nearly forbidding > 25 deg), avoids water (a crossing is a bridge: it stays water)
-and ground above the tree line, and is cheap through towns. One multi-source Dijkstra from all
+and ground above the tree line (where it must cross such ground, a tunnel: no road cell), and
+is cheap through towns. One multi-source Dijkstra from all
 centres gives each cell its nearest centre; adjacent cells of two centres' regions give the
 candidate links (Mehlhorn's construction: their MST is the MST of the centres' least-cost
 distances), so the whole network costs one search. Large grids are searched on every
@@ -32,8 +33,10 @@ TOWN = 0.5
 MAX_SHARE = 0.3
 #: Largest searched grid per side; larger grids are searched on every step-th cell.
 SEARCH_SIDE = 129
-#: Links to the edge of the tile, on opposite sides.
+#: Links to the edge of the tile, on opposite sides; one is left out where more than this
+#: share of it would be tunnel.
 EXITS = 2
+EXIT_TUNNEL = 0.1
 
 _DR = np.array([-1, -1, -1, 0, 0, 1, 1, 1], np.int64)
 _DC = np.array([-1, 0, 1, -1, 1, -1, 0, 1], np.int64)
@@ -41,8 +44,8 @@ _DC = np.array([-1, 0, 1, -1, 1, -1, 0, 1], np.int64)
 
 @dataclass
 class Roads:
-    """The network on a grid: ``mask`` its road cells (land only), ``path`` every cell it
-    crosses (bridges over water too), ``order`` the road cells' flat indices, most important
+    """The network on a grid: ``mask`` its road cells, ``path`` every cell it crosses: bridges
+    over water and tunnels under ground steeper than MAX_SLOPE or above the tree line too, ``order`` the road cells' flat indices, most important
     link first (what a shrinking artificial share keeps longest)."""
     mask: np.ndarray
     path: np.ndarray
@@ -116,8 +119,11 @@ def road_network(dem: np.ndarray, slope: np.ndarray, centres: np.ndarray, water:
             i = parent[i]
         return i
 
+    forbidden = (slope > MAX_SLOPE) | (dem > tree_line)
+    off_road = (water | forbidden).ravel()   # bridges and tunnels: the path, not road cells
+
     def add(cells: np.ndarray) -> bool:
-        new = cells[~mask.ravel()[cells] & ~water.ravel()[cells]]
+        new = cells[~mask.ravel()[cells] & ~off_road[cells]]
         new = np.unique(new)
         if laid[0] + new.size > cap:
             return False
@@ -139,10 +145,9 @@ def road_network(dem: np.ndarray, slope: np.ndarray, centres: np.ndarray, water:
         else:
             dropped += 1
     notes = []
-    forbidden = (slope > MAX_SLOPE) | (dem > tree_line)
     for u in exits:
         cells = _draw(_trace(pred, u)[::-1], ccols, step, rows, cols, centres, to_edge=True)
-        if forbidden.ravel()[cells].any():  # a link out of the tile is not worth a steep climb
+        if forbidden.ravel()[cells].mean() > EXIT_TUNNEL:  # not worth a long tunnel
             notes.append("roads: a link to the edge of the tile left out: it would cross ground "
                          f"steeper than {MAX_SLOPE:g} deg or above the tree line")
             continue

@@ -18,10 +18,10 @@ import pytest
 from PIL import Image
 
 from engine.errors import InputError, NotFoundError
-from engine.landuse import CODES
+from engine.landuse import CODES, ROAD_CODE
 from engine.render import ViewParams, camera_for, render_pixels, render_view
 from engine.render.camera import sun_position, sun_vector
-from engine.render.scene import build_scene
+from engine.render.scene import ROAD_CELL, build_scene
 from engine.render.styles import SCHEMATIC
 from engine.render.surface import sun_shadows
 
@@ -53,7 +53,7 @@ def ground_cells(landscape, params) -> tuple[np.ndarray, np.ndarray]:
 
 
 #: classify()'s code of a tree or building symbol (whatever land use it stands on).
-SYMBOL = 10
+SYMBOL = 11   # (10 is the roads, SCHEMATIC.legend_rgb)
 PAPER_RGB = np.array((245, 242, 232))
 #: The schematic symbols' colours (sprite.vert.glsl, schematic_instance.frag.glsl): conifer and
 #: broadleaf crowns, trunks, pitched and flat roofs, walls.
@@ -87,8 +87,11 @@ def assert_shares_as_cells(landscape, scenario: str, params: ViewParams, rel: fl
     vanished fails."""
     classes = classify(decode(render_view(landscape, scenario, params)))
     r, c = ground_cells(landscape, params)
-    ground = np.where(r >= 0, landscape.scenarios[scenario].landuse[np.maximum(r, 0), np.maximum(c, 0)], 0)
-    use = (r >= 0) & (classes > 0) & (classes != SYMBOL)
+    sc = landscape.scenarios[scenario]
+    ground = np.where(r >= 0, sc.landuse[np.maximum(r, 0), np.maximum(c, 0)], 0)
+    # road cells are drawn as roads (carriageway and verge), not in their land use's colour
+    on_road = np.where(r >= 0, sc.sub[np.maximum(r, 0), np.maximum(c, 0)] == ROAD_CODE, False)
+    use = (r >= 0) & (classes > 0) & (classes != SYMBOL) & (classes != ROAD_CELL) & ~on_road
     n = use.sum()
     assert n > 0.5 * (r >= 0).sum(), "most of the ground is land-use colour"
     for code in np.unique(ground[use]):
