@@ -68,6 +68,8 @@ class Landscape:
     def nbytes(self) -> int:
         """Bytes of its grids: what keeping it in memory costs (the store's memo is bounded by it)."""
         grids = [self.dem, self.centres]
+        if self.roads is not None:
+            grids += [self.roads.mask, self.roads.path, self.roads.order]
         for sc in self.scenarios.values():
             grids += [sc.landuse, sc.sub] + ([sc.changes] if sc.changes is not None else [])
         return sum(g.nbytes for g in grids)
@@ -323,6 +325,9 @@ def build_report(ls: Landscape, plan, notes: list[str], warnings: list[str]) -> 
             "network_step": plan.network_step,
         },
         "centres": [{"row": int(r), "col": int(c), "z": float(ls.dem[r, c])} for r, c in ls.centres],
+        "roads": None if ls.roads is None else {
+            "cells": int(ls.roads.mask.sum()), "links": ls.roads.links, "left_out": ls.roads.dropped,
+            "sub_code": ROAD_CODE},
         "scenarios": {
             name: {
                 "requested_shares": plan.shares.get(name) or {k: v / cells for k, v in s.requested_cells.items()},
