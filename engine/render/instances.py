@@ -23,6 +23,8 @@ from .surface import bilinear1
 TILE = 16          # cells per instance tile side
 # instance kinds (the shaders switch on them) and the mesh group each is drawn with
 CONIFER, BROADLEAF, BUSH, ORCHARD, HOUSE, BLOCK, FLAT_HOUSE = range(7)
+#: The land use a road cell is given for drawing (engine.render.scene): nothing stands on it.
+ROAD_CELL = 10
 GROUP_OF_KIND = np.array([0, 1, 1, 1, 2, 3, 3])
 GROUPS = ("conifer", "broadleaf", "house", "block")
 #: pos_h (x, y, z, height), shape (radius, half length, yaw, kind), look (tint, changed, rank, 0)
@@ -213,8 +215,9 @@ def buildings(out: Instances, landuse, seed, flat_roofs: bool, slots):
     art = landuse == CODES["artificial_surfaces"]
     if not art.any():
         return
-    depth = ndimage.distance_transform_cdt(art, metric="chessboard")   # 1 on the rim
-    labels, _ = ndimage.label(art)
+    town = art | (landuse == ROAD_CELL)    # a road through town is not its rim: the core stays
+    depth = ndimage.distance_transform_cdt(town, metric="chessboard")  # 1 on the rim
+    labels, _ = ndimage.label(town)
     size = np.bincount(labels.ravel())[labels]                          # patch cells
     core = art & (depth >= 6) & (size >= 300)
     # a street grid per town quarter: buildings face the streets (0 or 90 degrees)

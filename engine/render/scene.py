@@ -21,14 +21,14 @@ import numpy as np
 
 from ..flight import SingleFlight
 from ..landuse import CODES, ROAD_CODE
-from .instances import FLAT_ROOFS_SOUTH_OF, TILE, place_instances
+from .instances import FLAT_ROOFS_SOUTH_OF, ROAD_CELL, TILE, place_instances
 from .meshes import TerrainMesh, apron_mesh, terrain_mesh
 from .parcels import parcels
 from .surface import edge_distance, level_water, normal_map, sun_shadows
 
-#: The cell texture's land use of a road cell (sub-land-use ROAD_CODE): the shaders draw its
-#: carriageway (realistic_terrain, schematic_terrain), no parcel, tree or house stands on it.
-ROAD_CELL = 10
+#: ROAD_CELL (instances.py): the cell texture's land use of a road cell (sub-land-use
+#: ROAD_CODE); the shaders draw its carriageway (realistic_terrain, schematic_terrain), no
+#: parcel, tree or house stands on it.
 #: Directions of a road cell's links to its neighbours, bit i for (row, col) offset ROAD_DIRS[i]:
 #: E, NE, N, NW, W, SW, S, SE (row 0 is north), as the shaders read them.
 ROAD_DIRS = ((0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0), (1, 1))
