@@ -25,7 +25,7 @@ import numpy as np
 from scipy.ndimage import distance_transform_edt, label, minimum_filter
 
 from engine.landscape import generate
-from engine.landuse import CODES
+from engine.landuse import CODES, ROAD_CODE
 from engine.spec import parse_spec, preset_spec
 from engine.suitability import slope_degrees
 
@@ -161,8 +161,19 @@ def failures(m: dict) -> dict[str, bool]:
     }
 
 
+#: Roads (CLC 122) in `cover`: a class apart from towns, as on a land-cover map.
+ROAD_CLASS = 10
+
+
+def cover(scenario) -> np.ndarray:
+    """A scenario's land use as a land-cover map shows it: road cells (sub-land-use ROAD_CODE)
+    as their own class, so a road is neither part of a town nor a speck of one."""
+    return np.where(scenario.sub == ROAD_CODE, np.uint8(ROAD_CLASS), scenario.landuse)
+
+
 def single_cells(lu: np.ndarray) -> int:
-    """Cells with no Moore neighbour of their own land use, over every land use."""
+    """Cells with no Moore neighbour of their own land use, over every land use (roads, one
+    cell wide, aside)."""
     pad = np.pad(lu, 1, constant_values=0)
     rows, cols = lu.shape
     same = np.zeros(lu.shape, np.int32)
@@ -170,12 +181,12 @@ def single_cells(lu: np.ndarray) -> int:
         for dc in (-1, 0, 1):
             if dr or dc:
                 same += pad[1 + dr:1 + dr + rows, 1 + dc:1 + dc + cols] == lu
-    return int((same == 0).sum())
+    return int(((same == 0) & (lu != ROAD_CLASS)).sum())
 
 
 def evaluate(spec) -> tuple[dict, dict]:
     ls = generate(spec)
-    lu = ls.baseline.landuse
+    lu = cover(ls.baseline)
     m = measures(lu, ls.dem, ls.tree_line, ls.cellsize)
     m["single_cells_all"] = single_cells(lu)
     f = failures(m)

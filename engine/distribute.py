@@ -547,9 +547,16 @@ def distribute_baseline(counts: dict[str, int], suit: Suitability, centres: np.n
             static = rng.random(shape, dtype=np.float32)
         place(lu, key, count, ch, plan, static, rng,
               seeds=centre_cells if key == "artificial_surfaces" else None, notes=notes)
-    sieve(lu, {CODES[k]: min_patch_cells(plan.intervals[k], plan.cellsize) for k in KEYS},
-          above, ch.slope > TOWN_MAX_SLOPE, suit.jitter)
+    sieve_baseline(lu, suit, plan)
     return lu
+
+
+def sieve_baseline(lu: np.ndarray, suit: Suitability, plan, fixed: tuple[int, ...] = ()) -> int:
+    """The baseline's minimum mapping units: `sieve` with the plan's patch sizes, tree line and
+    town slopes; ``fixed``: more grid values that never move (roads laid after placement)."""
+    ch = suit.ch
+    mmu = {CODES[k]: min_patch_cells(plan.intervals[k], plan.cellsize) for k in KEYS}
+    return sieve(lu, mmu, ch.elevation > plan.spec.tree_line, ch.slope > TOWN_MAX_SLOPE, suit.jitter, fixed)
 
 
 def _clear_above_tree_line(lu: np.ndarray, above: np.ndarray, suit: Suitability) -> int:
@@ -580,7 +587,7 @@ SIEVE_ROUNDS = 3
 
 
 def sieve(lu: np.ndarray, mmu: dict[int, int], above: np.ndarray, steep: np.ndarray,
-          jitter: np.ndarray) -> int:
+          jitter: np.ndarray, fixed_codes: tuple[int, ...] = ()) -> int:
     """Merge every patch smaller than its land use's minimum mapping unit (``mmu``: code ->
     cells) into the land use it borders most; that land use gives as many cells back where
     the first one's larger patches border it (their bays first), so every count stays exact.
@@ -592,6 +599,7 @@ def sieve(lu: np.ndarray, mmu: dict[int, int], above: np.ndarray, steep: np.ndar
         table[code] = cells
     fixed = np.zeros(256, np.bool_)
     fixed[CODES["water_bodies"]] = True
+    fixed[list(fixed_codes)] = True
     below_only = np.zeros(256, np.bool_)
     below_only[[CODES["artificial_surfaces"], CODES["forest"]]] = True  # the others' tree line relaxes
     gentle_only = np.zeros(256, np.bool_)

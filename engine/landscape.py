@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from . import __version__
-from .distribute import distribute_baseline, distribute_subs, field_ids, largest_remainder
+from .distribute import distribute_baseline, sieve_baseline, distribute_subs, field_ids, largest_remainder
 from .errors import GridError
 from .grids import Header, lower_left
 from .landuse import CODES, KEYS, LAND_USES, ROAD_CODE, SUB_BY_CODE, SUB_LAND_USES
@@ -174,6 +174,11 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
         base_lu, road_notes = lay_roads(base_lu, roads.mask, suit.static("artificial_surfaces"),
                                         CODES["artificial_surfaces"], CODES["water_bodies"])
         notes += roads.notes + road_notes
+        # what the roads cut below its minimum mapping unit merges again (roads stay put)
+        hidden = base_lu.copy()
+        hidden[roads.mask & (base_lu == CODES["artificial_surfaces"])] = _KEPT_ROAD
+        sieve_baseline(hidden, suit, plan, fixed=(int(_KEPT_ROAD),))
+        base_lu = np.where(hidden == _KEPT_ROAD, np.uint8(CODES["artificial_surfaces"]), hidden)
     else:
         base_lu = base_grid
         roads = None

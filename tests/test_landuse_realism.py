@@ -4,7 +4,7 @@ n = 8: the four presets and invented lowland, hills, low-mountain, alpine and ti
 import numpy as np
 import pytest
 
-from benchmarks.landuse_realism import MMU_CELLS, NAMED, PRESETS, measures, named_spec, single_cells
+from benchmarks.landuse_realism import MMU_CELLS, NAMED, PRESETS, cover, measures, named_spec, single_cells
 from engine.landscape import generate
 from engine.landuse import CODES, KEYS
 
@@ -21,14 +21,14 @@ SPECKS = {"lowland", "tiny"}
 @pytest.fixture(scope="module", params=SPECS)
 def case(request):
     ls = generate(named_spec(request.param))
-    return request.param, ls, measures(ls.baseline.landuse, ls.dem, ls.tree_line, ls.cellsize)
+    return request.param, ls, measures(cover(ls.baseline), ls.dem, ls.tree_line, ls.cellsize)
 
 
 def test_no_single_cell_patch_and_towns_and_water_at_least_1_ha(case):
     name, ls, m = case
-    if single_cells(ls.baseline.landuse) and name in SPECKS:
+    if single_cells(cover(ls.baseline)) and name in SPECKS:
         pytest.xfail("a speck the sieve cannot merge (see SPECKS)")
-    assert single_cells(ls.baseline.landuse) == 0
+    assert single_cells(cover(ls.baseline)) == 0
     for short in ("town", "water"):
         if m[f"{short}_cells"] >= MMU_CELLS:
             assert m[f"{short}_patches_under_1ha"] == 0, (name, short)
@@ -75,6 +75,6 @@ def test_towns_grow_from_the_centres_as_a_few_compact_patches():
     """The alpine mix (main before issue 10: 26 town patches, 20 under 1 ha, and the issue
     quotes 331): a few towns, each >= 1 ha, not specks over the grid."""
     ls = generate(named_spec("alpine"))
-    m = measures(ls.baseline.landuse, ls.dem, ls.tree_line)
+    m = measures(cover(ls.baseline), ls.dem, ls.tree_line)
     assert m["town_patches"] <= 10
     assert m["town_single_cells"] == 0 and m["town_patches_under_1ha"] == 0

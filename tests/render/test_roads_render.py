@@ -36,6 +36,16 @@ def without_roads(ls):
                                scenarios={"baseline": dataclasses.replace(sc, sub=sub)})
 
 
+def as_pasture(ls):
+    """The same landscape with its road cells as pasture, the open country a road crosses."""
+    sc = ls.baseline
+    road = sc.sub == ROAD_CODE
+    lu = np.where(road, np.uint8(CODES["pastures"]), sc.landuse)
+    sub = np.where(road, np.uint16(CODES["pastures"] * 100), sc.sub)
+    return dataclasses.replace(ls, key=ls.key + "-pasture",
+                               scenarios={"baseline": dataclasses.replace(sc, landuse=lu, sub=sub)})
+
+
 def open_road_cell(ls) -> tuple[int, int]:
     """A road cell in open country (no town, water or forest within 3 cells), nearest the middle."""
     lu, road = ls.baseline.landuse, ls.baseline.sub == ROAD_CODE
@@ -66,7 +76,7 @@ def test_a_road_is_drawn_in_the_road_colour(style):
     ls = lowland()
     cell = open_road_cell(ls)
     centre = view_of(ls, cell, style)[93:99, 125:131].reshape(-1, 3)   # the cell's centre: on the carriageway
-    before = view_of(without_roads(ls), cell, style)[93:99, 125:131].reshape(-1, 3)
+    before = view_of(as_pasture(ls), cell, style)[93:99, 125:131].reshape(-1, 3)
     grey = lambda px: np.median(px.max(1) - px.min(1))  # noqa: E731
     if style == "realistic":   # asphalt: grey and dark
         assert grey(centre) < 14 and np.median(centre.mean(1)) < 120, centre
