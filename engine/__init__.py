@@ -1,4 +1,4 @@
 """The SIAT landscape engine: generator (3DLG), grids, renderer and cache. No web imports."""
 
 #: Generator version: part of every landscape id and cache key. Bump when output bytes change.
-__version__ = "0.3.0"
+__version__ = "0.3.1"

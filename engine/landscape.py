@@ -17,7 +17,7 @@ from .distribute import distribute_baseline, distribute_subs, field_ids, largest
 from .errors import GridError
 from .grids import Header, lower_left
 from .landuse import CODES, KEYS, LAND_USES, SUB_BY_CODE, SUB_LAND_USES
-from .policy import derive_policy, rule_warnings
+from .policy import ROAD_SUB, derive_policy, hold_printed, river_order, rule_warnings
 from .spec import CELLSIZE, DIRECTIONS, ELEVATION_CLASSES, LandscapeSpec, resolve, spec_key
 from .suitability import Suitability, characteristics, default_centre_count, developing_centres, slope_degrees
 from .terrain import artificial_dem, class_shares, network_step
@@ -173,11 +173,26 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     warnings: list[str] = []
 
     # 5. policy cases
+    keep = scenarios["baseline"].sub == ROAD_SUB  # roads never change
+    orders: list[np.ndarray] = []  # where new water goes, computed once if a policy adds water
+
+    def water_order() -> np.ndarray:
+        if not orders:
+            orders.append(river_order(dem, terrain.routing if terrain else None, cellsize, slope,
+                                      plan.intervals["water_bodies"]["max_slope"] or 90.0,
+                                      base_lu == CODES["water_bodies"]))
+        return orders[0]
+
     for name in plan.policies:
+        if base_grid is None:  # shares printed as in the baseline keep their cells
+            requested[name] = hold_printed(spec.scenarios["baseline"], spec.scenarios[name], requested["baseline"],
+                                           requested[name], plan.shares[name], name, notes)
         warnings += rule_warnings(name, requested["baseline"], requested[name])
         # seeded by what the policy asks, so two policies asking the same get the same map
         asked = int.from_bytes(hashlib.sha256(repr(sorted(requested[name].items())).encode()).digest()[:8], "little")
-        lu, changes, transitions = derive_policy(base_lu, requested[name], suit, plan, _rng(seed, "policy", asked), name, notes)
+        lu, changes, transitions = derive_policy(base_lu, requested[name], suit, plan, _rng(seed, "policy", asked),
+                                                 name, notes, mode=spec.policy_mode, keep=keep,
+                                                 water_order=water_order)
         subs = distribute_subs(lu, plan.sub_weights[name], dem, fields, keep=scenarios["baseline"].sub)
         scenarios[name] = Scenario(name, lu, subs, changes, requested[name], _counts(lu), transitions)
 

@@ -24,7 +24,7 @@ import json
 import math
 from functools import lru_cache
 from importlib import resources
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -94,6 +94,14 @@ DEFAULT_INTERVALS: dict[str, dict[str, Any]] = {
     "semi_natural_vegetation": _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=8.0),
     "forest":                  _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=60.0),
 }
+
+#: How a policy case changes the baseline (engine.policy). "plausible": a growing land use
+#: extends its own patches at their edges (new towns at town edges, new forest beside forest),
+#: by conversion chains where needed (arable beside a town becomes artificial, released
+#: pasture becomes arable), so up to twice the sum of the decreases changes. "minimal": the
+#: report's algorithm as written, the fewest changes (exactly the sum of the decreases): the
+#: released cells, wherever they lie, take the new land uses.
+DEFAULT_POLICY_MODE = "plausible"
 
 DEFAULT_TREE_LINE = 2000.0  # m; the alpine tree line of central Europe (1800-2200 m)
 DEFAULT_ROUGHNESS = 1.0     # random range shrinks by 2**-r per level (r = 1: halves)
@@ -177,6 +185,10 @@ class LandscapeSpec(_Model):
     centres: int | None = Field(None, ge=1, le=256, description="developing centres; default from the artificial share")
     controllers: dict[str, Controller] = Field(default_factory=dict)
     intervals: dict[str, Interval] = Field(default_factory=dict)
+    policy_mode: Literal["plausible", "minimal"] = Field(
+        DEFAULT_POLICY_MODE, description="how policy cases change the baseline: 'plausible' (growing land uses "
+                                         "extend their own patches, changed cells <= 2x the sum of the decreases) "
+                                         "or 'minimal' (changed cells = the sum of the decreases)")
 
     @field_validator("controllers", "intervals")
     @classmethod

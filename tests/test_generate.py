@@ -22,24 +22,35 @@ def test_presets_meet_every_share_to_the_cell(region):
         assert counts(sc.landuse) == sc.requested_cells == sc.realized_cells
         assert sum(sc.requested_cells.values()) == cells
         shares = ls.report["scenarios"][name]["requested_shares"]
-        for k in KEYS:  # largest remainder: within one cell of share * cells
-            assert abs(sc.requested_cells[k] - shares[k] * cells) < 1
+        # a share printed as in the baseline keeps the baseline's cells; the others share the rest
+        printed = ls.spec.scenarios
+        held = [k for k in KEYS if name != "baseline" and printed[name][k] == printed["baseline"][k]]
+        for k in held:
+            assert sc.requested_cells[k] == ls.baseline.requested_cells[k]
+        rest = [k for k in KEYS if k not in held]
+        left = cells - sum(sc.requested_cells[k] for k in held)
+        total = sum(shares[k] for k in rest)
+        for k in rest:  # largest remainder: within one cell of share * cells
+            assert abs(sc.requested_cells[k] - shares[k] / total * left) < 1
 
 
 def _policy_checks(ls):
     base = ls.baseline
+    minimal = ls.spec.policy_mode == "minimal"
     for name in ls.policies:
         sc = ls.scenarios[name]
         delta = {k: sc.requested_cells[k] - base.requested_cells[k] for k in KEYS}
         changed = sc.landuse != base.landuse
-        # changed cells = the sum of the decreases
-        assert changed.sum() == sum(-d for d in delta.values() if d < 0)
-        # only land uses that decrease lose cells; only those that increase gain
+        decrease = sum(-d for d in delta.values() if d < 0)
+        # minimal: changed cells = the sum of the decreases; plausible: chains at most double it
+        assert changed.sum() == decrease if minimal else decrease <= changed.sum() <= 2 * decrease
         for k in KEYS:
             code = CODES[k]
             lost = np.count_nonzero((base.landuse == code) & changed)
             gained = np.count_nonzero((sc.landuse == code) & changed)
-            assert lost == max(0, -delta[k]) and gained == max(0, delta[k]), k
+            assert gained - lost == delta[k], k
+            if minimal or delta[k] == 0:  # only decreases lose cells, only increases gain
+                assert lost == max(0, -delta[k]) and gained == max(0, delta[k]), k
         # the changes grid and the transitions say the same
         assert np.array_equal(sc.changes > 0, changed)
         np.testing.assert_array_equal(sc.changes[changed], base.landuse[changed] * 10 + sc.landuse[changed])
@@ -111,12 +122,12 @@ def test_same_spec_same_bytes_two_policies_same_map():
     assert np.array_equal(ro.scenarios["CAP209"].landuse, ro.scenarios["CAP219"].landuse)
 
 
-def _spec(base, policy=None, seed=0, n=6):
+def _spec(base, policy=None, seed=0, n=6, mode="plausible"):
     sc = {"baseline": dict(zip(KEYS, base))}
     if policy is not None:
         sc["P1"] = dict(zip(KEYS, policy))
     return {"region": "T", "n": n, "seed": seed, "elevation": {"lowland": 0.4, "hills": 0.6},
-            "scenarios": sc}
+            "scenarios": sc, "policy_mode": mode}
 
 
 share_vectors = st.lists(st.floats(0, 1), min_size=9, max_size=9).filter(lambda v: sum(v) > 0.1).map(
@@ -124,9 +135,10 @@ share_vectors = st.lists(st.floats(0, 1), min_size=9, max_size=9).filter(lambda 
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(share_vectors, share_vectors, st.integers(0, 10**6), st.sampled_from([5, 6, 7]))
-def test_any_valid_spec_meets_shares_exactly(base, policy, seed, n):
-    ls = generate(parse_spec(_spec(base, policy, seed, n)))
+@given(share_vectors, share_vectors, st.integers(0, 10**6), st.sampled_from([5, 6, 7]),
+       st.sampled_from(["plausible", "minimal"]))
+def test_any_valid_spec_meets_shares_exactly(base, policy, seed, n, mode):
+    ls = generate(parse_spec(_spec(base, policy, seed, n, mode)))
     for sc in ls.scenarios.values():
         assert counts(sc.landuse) == sc.requested_cells
     _policy_checks(ls)
