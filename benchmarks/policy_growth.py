@@ -10,6 +10,7 @@ per policy case, then a summary line and the policy derivation time at 257² and
 - art_bad: new artificial cells above the tree line or on > 25 deg;
 - water_p90_m: new water's height above the lowest cell within 500 m, 90th percentile.
 
+Timing is the best of three, wall and CPU seconds (a shared machine inflates the wall time).
 Runs against any checkout (``PYTHONPATH=<checkout> python benchmarks/policy_growth.py``), so
 the code before a change can be measured too. Options: --specs N (40), --seed S, --mode
 plausible|minimal (where the generator has policy_mode), --no-timing.
@@ -130,23 +131,25 @@ def summary(rows: list[dict]) -> dict:
             "water_p90_m_median": med("water_p90_m")}
 
 
-def policy_time(n: int) -> float:
-    """Seconds spent in derive_policy for DE14's two policy cases at (2^n+1)²."""
+def policy_time(n: int, region: str = "DE14", repeat: int = 3) -> tuple[float, float]:
+    """(wall, CPU) seconds of one derive_policy call for a preset's policy case at (2^n+1)²,
+    the best of ``repeat`` landscapes (CPU time: what a shared machine inflates least)."""
     spent = []
     inner = L.derive_policy
 
     def timed(*a, **k):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         r = inner(*a, **k)
-        spent.append(time.perf_counter() - t)
+        spent.append((time.perf_counter() - t, time.process_time() - c))
         return r
 
     L.derive_policy = timed
     try:
-        L.generate(preset_spec("DE14", seed=1, n=n))
+        for _ in range(repeat):
+            L.generate(preset_spec(region, seed=1, n=n))
     finally:
         L.derive_policy = inner
-    return sum(spent) / len(spent)
+    return min(w for w, _ in spent), min(c for _, c in spent)
 
 
 def main() -> None:
@@ -167,8 +170,9 @@ def main() -> None:
     if not args.no_timing:
         policy_time(8)  # compile first
         for n in (8, 10):
-            print(json.dumps({"timing": True, "cells": f"{2 ** n + 1}^2", "derive_policy_s": round(policy_time(n), 4)}),
-                  flush=True)
+            wall, cpu = policy_time(n)
+            print(json.dumps({"timing": True, "cells": f"{2 ** n + 1}^2", "case": "DE14 CAP209",
+                              "derive_policy_s": round(wall, 4), "derive_policy_cpu_s": round(cpu, 4)}), flush=True)
 
 
 if __name__ == "__main__":

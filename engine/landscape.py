@@ -183,6 +183,8 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
                                       base_lu == CODES["water_bodies"]))
         return orders[0]
 
+    cache: dict = {}  # what every policy case of this baseline shares
+    derived: dict[int, tuple] = {}  # policies asking the same get the same map: derived once
     for name in plan.policies:
         if base_grid is None:  # shares printed as in the baseline keep their cells
             requested[name] = hold_printed(spec.scenarios["baseline"], spec.scenarios[name], requested["baseline"],
@@ -190,9 +192,14 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
         warnings += rule_warnings(name, requested["baseline"], requested[name])
         # seeded by what the policy asks, so two policies asking the same get the same map
         asked = int.from_bytes(hashlib.sha256(repr(sorted(requested[name].items())).encode()).digest()[:8], "little")
-        lu, changes, transitions = derive_policy(base_lu, requested[name], suit, plan, _rng(seed, "policy", asked),
-                                                 name, notes, mode=spec.policy_mode, keep=keep,
-                                                 water_order=water_order)
+        if asked in derived:
+            notes.append(f"{name}: asks what {derived[asked][3]} asks: the same map")
+        else:
+            derived[asked] = *derive_policy(base_lu, requested[name], suit, plan, _rng(seed, "policy", asked),
+                                           name, notes, mode=spec.policy_mode, keep=keep,
+                                           water_order=water_order, cache=cache), name
+        lu, changes, transitions = (derived[asked][0].copy(), derived[asked][1].copy(),
+                                    {k: dict(v) for k, v in derived[asked][2].items()})
         subs = distribute_subs(lu, plan.sub_weights[name], dem, fields, keep=scenarios["baseline"].sub)
         scenarios[name] = Scenario(name, lu, subs, changes, requested[name], _counts(lu), transitions)
 

@@ -216,11 +216,12 @@ def river_order(dem: np.ndarray, routing: np.ndarray | None, cellsize: float, sl
 
 def derive_policy(base_lu: np.ndarray, counts: dict[str, int], suit, plan, rng: np.random.Generator,
                   name: str, notes: list[str], *, mode: str = "plausible", keep: np.ndarray | None = None,
-                  water_order=None):
+                  water_order=None, cache: dict | None = None):
     """(policy land-use map, changes grid, transitions {from: {to: cells}}).
 
     ``keep``: cells that never change (roads); ``water_order``: a callable giving the cells in
-    the order new water takes them (``river_order``), called only when water grows."""
+    the order new water takes them (``river_order``), called only when water grows; ``cache``:
+    a dict kept across the policy cases of one baseline (what depends on the baseline only)."""
     ch = suit.ch
     base_counts = np.bincount(base_lu.ravel(), minlength=_N).astype(np.int64)
     need = np.zeros(_N, np.int64)  # cells each land use (by code) still has to gain (< 0: lose)
@@ -246,7 +247,8 @@ def derive_policy(base_lu: np.ndarray, counts: dict[str, int], suit, plan, rng: 
         if absent and mode == "plausible":
             _release_and_place(lu, base_lu, fixed, need, suit, plan, rng, name, notes, only=absent)
         if mode == "plausible":
-            extra = _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra)  # 3. at the edges
+            extra = _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra,
+                                {} if cache is None else cache)  # 3. at the edges
             _nearest(lu, base_lu, fixed, need, suit, plan, name, notes)  # 4. the nearest cells left
         _release_and_place(lu, base_lu, fixed, need, suit, plan, rng, name, notes)  # 5. the rest
     assert not need.any() and not (lu == FREE).any(), "every requested cell is placed"
@@ -283,7 +285,7 @@ def _hard_limits(key: str, ch, plan, base_lu: np.ndarray | None = None) -> np.nd
     return np.zeros(ch.elevation.shape, bool)
 
 
-def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int) -> int:
+def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache: dict) -> int:
     """Each growing land use (artificial surfaces first, then the largest gains) extends its
     patches at their edges, in phases: onto the cells touching its baseline patches that
     decreasing land uses give up; then, where that left it short, by chains: onto a touching
@@ -291,17 +293,23 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int) -> in
     of decreasing land uses), which it does in the next phase; and so on for ROUNDS; then
     outwards from the new edges, the same way. Returns the chain budget left."""
     ch = suit.ch
-    own = np.zeros(base_lu.shape, np.float32)  # suitability of each cell for its baseline use
-    for k in KEYS:
-        m = base_lu == CODES[k]
-        own[m] = suit.static(k)[m]
-    keys: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    if "own" not in cache:  # suitability of each cell for its baseline use
+        own = np.zeros(base_lu.shape, np.float32)
+        for k in KEYS:
+            m = base_lu == CODES[k]
+            own[m] = suit.static(k)[m]
+        cache["own"] = own
+    own = cache["own"]
+    keys: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     allowed: dict[str, np.ndarray] = {}
     for key in KEYS:
         if need[CODES[key]] != 0 or movable[CODES[key]]:
-            interval = plan.intervals[key]
-            allowed[key] = (eligibility(key, ch, interval, plan.spec.tree_line, {"max_distance", "max_height_difference"})
-                            & ~fixed & ~_hard_limits(key, ch, plan, base_lu))
+            if ("allowed", key) not in cache:
+                interval = plan.intervals[key]
+                cache["allowed", key] = (eligibility(key, ch, interval, plan.spec.tree_line,
+                                                     {"max_distance", "max_height_difference"})
+                                         & ~_hard_limits(key, ch, plan, base_lu))
+            allowed[key] = cache["allowed", key] & ~fixed
     none = np.zeros(_N, np.int64)
     phases = [(True, chains) for _ in range(ROUNDS) for chains in (False, True)] + [(False, False), (False, True), (False, False)]
     stalled = False  # a chain phase at the patches displaced nothing: the next rounds would not either
@@ -321,21 +329,23 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int) -> in
         for key in growers:
             code = CODES[key]
             if key not in keys:
-                keys[key] = _edge_key(key, base_lu, own, suit)
-            grow_key, touch = keys[key]
+                if ("key", key) not in cache:
+                    cache["key", key] = _edge_key(key, base_lu, own, suit)
+                grow_key, touch = cache["key", key]
+                near = allowed[key] & touch
+                cells = np.flatnonzero(near.ravel())
+                keys[key] = grow_key, near, cells[_descending(grow_key.ravel()[cells])]
+            grow_key, near, near_cells = keys[key]
             room = none
             if chains:
                 room = lim
                 saved, lim[code] = lim[code], 0  # never displaces itself
-            ok = allowed[key] & touch if touching else allowed[key]
-            takeable = (need < 0) | (room > 0)
-            cand = np.flatnonzero((ok & takeable[lu] & (lu == base_lu)).ravel())
+            ok, cand = (near, near_cells) if touching else (allowed[key], NO_CELLS)
             w_nb = float(neighbour_weight(plan.controllers[key]))
-            best = _best(cand, grow_key, lu, need, int(need[code]))
-            for part in ((best, cand) if best.size < cand.size else (cand,)):
-                if need[code] > 0 and part.size:  # the best few first; all of them if that falls short
-                    _, extra = _edge_grow(lu, base_lu, np.uint8(code), grow_key, ok, part, need, room, extra,
-                                          w_nb, CHAIN_PENALTY)
+            if cand.size or not touching:
+                batch = FRONTIER_FACTOR * int(need[code]) + 256
+                _, extra = _edge_grow(lu, base_lu, np.uint8(code), grow_key, ok, cand, batch, need, room, extra,
+                                      w_nb, CHAIN_PENALTY)
             if chains:
                 lim[code] = saved
         if chains and extra == before:
@@ -343,19 +353,20 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int) -> in
     return extra
 
 
-#: Edge growth starts from the best FRONTIER_FACTOR x need frontier cells (heaps stay small);
-#: the whole frontier only when they fall short.
+NO_CELLS = np.empty(0, np.int64)
+
+
+def _descending(values: np.ndarray) -> np.ndarray:
+    """Order of ``values``, largest first, to 1/65535 of their range: a radix sort of 16-bit
+    keys (numpy's stable sort of uint16), several times faster than sorting floats."""
+    if values.size == 0:
+        return np.empty(0, np.int64)
+    lo, hi = float(values.min()), float(values.max())
+    q = ((hi - values) * (65535.0 / max(hi - lo, 1e-9))).astype(np.uint16)
+    return np.argsort(q, kind="stable")
+#: Edge growth queues its frontier cells (best static key first) in batches of
+#: FRONTIER_FACTOR x need, the next when the queue's best falls below them: heaps stay small.
 FRONTIER_FACTOR = 4
-
-
-def _best(cand: np.ndarray, key: np.ndarray, lu: np.ndarray, need: np.ndarray, want: int) -> np.ndarray:
-    """The FRONTIER_FACTOR * want candidates with the best keys (chain cells less
-    CHAIN_PENALTY), in cell order."""
-    k = FRONTIER_FACTOR * want + 256
-    if cand.size <= k:
-        return cand
-    score = key.ravel()[cand] - np.float32(CHAIN_PENALTY) * (need[lu.ravel()[cand]] >= 0)
-    return np.sort(cand[np.argpartition(-score, k)[:k]])
 
 
 def _regrow_room(lu, base_lu, need, movable, allowed) -> np.ndarray:
@@ -519,11 +530,12 @@ def _same(flat, cell, cols, rows, code):
 
 
 @njit(cache=True)
-def _edge_grow(lu, base, code, key, eligible, cand, need, room, extra, w_nb, penalty):
+def _edge_grow(lu, base, code, key, eligible, cand, batch, need, room, extra, w_nb, penalty):
     """Grow ``code`` from its cells on the map into eligible, unchanged neighbouring cells,
     the best key first (``key`` + ``w_nb`` per same-use neighbour, less ``penalty`` for a
-    cell that starts a chain), while it needs cells. ``cand``: the eligible cells it may take
-    now (the frontier starts among them). A cell of a decreasing land use is taken outright;
+    cell that starts a chain), while it needs cells. ``cand``: the cells its frontier starts
+    among, best static key first, queued ``batch`` at a time (empty: every cell next to its
+    cells, at once). A cell of a decreasing land use is taken outright;
     one of another land use with ``room`` left (per code) costs a cell of it and of the chain
     budget ``extra`` and leaves its land use a cell to regrow. Returns (cells taken, budget
     left)."""
@@ -535,14 +547,45 @@ def _edge_grow(lu, base, code, key, eligible, cand, need, room, extra, w_nb, pen
     same = np.full(flat.size, -1, np.int8)  # same-use neighbours, counted when first needed
     heap = [(np.float64(0.0), np.int64(0))]
     heap.pop()
-    for i in range(cand.size):
-        cell = cand[i]
-        m = _same(flat, cell, cols, rows, code)
-        same[cell] = m
-        if m > 0:
-            heapq.heappush(heap, (-(kf[cell] + w_nb * m), np.int64(cell)))
+    nxt = 0  # next of ``cand`` to queue
+    if cand.size == 0:  # the whole frontier of its cells
+        for cell in range(flat.size):
+            if flat[cell] != code:
+                continue
+            r = cell // cols
+            c = cell - r * cols
+            for dr in range(-1, 2):
+                for dc in range(-1, 2):
+                    rr = r + dr
+                    cc = c + dc
+                    if (dr or dc) and 0 <= rr < rows and 0 <= cc < cols:
+                        nb = rr * cols + cc
+                        src = flat[nb]
+                        if same[nb] >= 0 or src == code or src != bf[nb] or not el[nb] \
+                                or (need[src] >= 0 and room[src] <= 0):
+                            continue
+                        m = _same(flat, nb, cols, rows, code)
+                        same[nb] = m
+                        heapq.heappush(heap, (-(kf[nb] + w_nb * m), np.int64(nb)))
     placed = 0
-    while need[code] > 0 and len(heap) > 0:
+    while need[code] > 0:
+        if nxt < cand.size and (len(heap) == 0 or -heap[0][0] < kf[cand[nxt]]):
+            queued = 0
+            while nxt < cand.size and queued < batch:
+                cell = cand[nxt]
+                nxt += 1
+                src = flat[cell]
+                if same[cell] >= 0 or src == code or src != bf[cell] or not el[cell] \
+                        or (need[src] >= 0 and room[src] <= 0):
+                    continue
+                m = _same(flat, cell, cols, rows, code)
+                same[cell] = m
+                if m > 0:
+                    heapq.heappush(heap, (-(kf[cell] + w_nb * m), np.int64(cell)))
+                    queued += 1
+            continue
+        if len(heap) == 0:
+            break
         negk, cell = heapq.heappop(heap)
         src = flat[cell]
         if src == code or src != bf[cell]:
