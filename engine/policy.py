@@ -442,16 +442,17 @@ def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[str]) 
         code = CODES[key]
         if need[code] <= 0 or key == "water_bodies" or not (lu == code).any():
             continue
-        limits = _hard_limits(key, ch, plan, base_lu)
-        for strict in (True, False):
+        terrain = _hard_limits(key, ch, plan)
+        for limits, beyond in ((_hard_limits(key, ch, plan, base_lu), None), (terrain, "the reach of the towns"),
+                               (np.zeros_like(terrain), "its hard limits (tree line, slope)")):
             if need[code] <= 0:
                 break
-            cand = np.flatnonzero(((need < 0)[lu] & (lu == base_lu) & ~fixed & ~(limits & strict)).ravel())
+            cand = np.flatnonzero(((need < 0)[lu] & (lu == base_lu) & ~fixed & ~limits).ravel())
             if cand.size == 0:
                 continue
-            if not strict:
-                notes.append(f"{name}: {key}: {int(need[code])} cells beyond its hard limits (tree line, slope, "
-                             "reach of the towns): the land uses that decrease hold no other cells")
+            if beyond and key in ("artificial_surfaces", "forest"):
+                notes.append(f"{name}: {key}: {int(need[code])} cells beyond {beyond}: the land uses that "
+                             "decrease hold no other cells")
             dist = distance_transform_edt(lu != code).ravel()[cand]
             order = cand[np.lexsort((-suit.static(key).ravel()[cand], np.round(dist)))]
             _take_ranked(lu, base_lu, fixed, order, np.uint8(code), need, np.zeros(_N, np.int64), 0)
