@@ -17,7 +17,7 @@ from .distribute import distribute_baseline, sieve_baseline, distribute_subs, fi
 from .errors import GridError
 from .grids import Header, lower_left
 from .landuse import CODES, KEYS, LAND_USES, ROAD_CODE, SUB_BY_CODE, SUB_LAND_USES
-from .policy import derive_policy, rule_warnings
+from .policy import derive_policy, hold_printed, river_order, rule_warnings
 from .roads import Roads, lay_roads, road_network
 from .spec import CELLSIZE, DIRECTIONS, ELEVATION_CLASSES, LandscapeSpec, resolve, spec_key
 from .suitability import Suitability, characteristics, default_centre_count, developing_centres, slope_degrees
@@ -190,12 +190,33 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     warnings: list[str] = []
 
     # 5. policy cases
+    orders: list[np.ndarray] = []  # where new water goes, computed once if a policy adds water
+
+    def water_order() -> np.ndarray:
+        if not orders:
+            orders.append(river_order(dem, terrain.routing if terrain else None, cellsize, slope,
+                                      plan.intervals["water_bodies"]["max_slope"] or 90.0,
+                                      base_lu == CODES["water_bodies"]))
+        return orders[0]
+
+    cache: dict = {}  # what every policy case of this baseline shares
+    derived: dict[int, tuple] = {}  # policies asking the same get the same map: derived once
     for name in plan.policies:
+        if base_grid is None:  # shares printed as in the baseline keep their cells
+            requested[name] = hold_printed(spec.scenarios["baseline"], spec.scenarios[name], requested["baseline"],
+                                           requested[name], plan.shares[name], name, notes)
         warnings += rule_warnings(name, requested["baseline"], requested[name])
         # seeded by what the policy asks, so two policies asking the same get the same map
         asked = int.from_bytes(hashlib.sha256(repr(sorted(requested[name].items())).encode()).digest()[:8], "little")
-        lu, changes, transitions = _policy_keeping_roads(base_lu, requested[name], suit, plan,
-                                                         _rng(seed, "policy", asked), name, notes, roads)
+        if asked in derived:
+            notes.append(f"{name}: asks what {derived[asked][3]} asks: the same map")
+        else:
+            derived[asked] = *derive_policy(base_lu, requested[name], suit, plan, _rng(seed, "policy", asked),
+                                           name, notes, mode=spec.policy_mode,
+                                           keep=_kept_roads(roads, base_lu.shape, requested[name]),
+                                           water_order=water_order, cache=cache), name
+        lu, changes, transitions = (derived[asked][0].copy(), derived[asked][1].copy(),
+                                    {k: dict(v) for k, v in derived[asked][2].items()})
         subs = _with_roads(distribute_subs(lu, plan.sub_weights[name], dem, fields, keep=scenarios["baseline"].sub),
                            roads, lu)
         scenarios[name] = Scenario(name, lu, subs, changes, requested[name], _counts(lu), transitions)
@@ -210,23 +231,19 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     return ls
 
 
-#: Grid value that hides kept road cells from the policy algorithm (not a land-use code).
+#: Grid value that hides laid road cells from the sieve after the roads (not a land-use code).
 _KEPT_ROAD = np.uint8(10)
 
 
-def _policy_keeping_roads(base_lu, counts, suit, plan, rng, name, notes, roads: Roads | None):
-    """derive_policy with the road cells left alone: they are hidden from it (another code, and
-    their cells taken out of the artificial count), so a policy keeps every road its artificial
-    share holds, most important links first."""
+def _kept_roads(roads: Roads | None, shape, counts: dict[str, int]) -> np.ndarray | None:
+    """The road cells a policy case keeps (never changes): all its artificial share holds,
+    the most important links first (a policy with fewer artificial cells than roads keeps the
+    main roads)."""
     if roads is None or roads.order.size == 0:
-        return derive_policy(base_lu, counts, suit, plan, rng, name, notes)
-    kept = roads.order[:counts["artificial_surfaces"]]
-    hidden = base_lu.copy()
-    hidden.ravel()[kept] = _KEPT_ROAD
-    lu, changes, transitions = derive_policy(hidden, {**counts, "artificial_surfaces": counts["artificial_surfaces"] - kept.size},
-                                             suit, plan, rng, name, notes)
-    lu.ravel()[kept] = CODES["artificial_surfaces"]
-    return lu, changes, transitions
+        return None
+    keep = np.zeros(shape, bool)
+    keep.ravel()[roads.order[:counts["artificial_surfaces"]]] = True
+    return keep
 
 
 def _with_roads(sub: np.ndarray, roads: Roads | None, lu: np.ndarray) -> np.ndarray:
