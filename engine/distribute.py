@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-
 from scipy.ndimage import distance_transform_edt, label
 
 from .landuse import CODES, KEYS, SUB_BY_KEY

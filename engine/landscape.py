@@ -13,7 +13,8 @@ import numpy as np
 from numba import njit
 
 from . import __version__
-from .distribute import distribute_baseline, sieve_baseline, distribute_subs, field_ids, largest_remainder
+from .dem_metrics import terrain_report
+from .distribute import distribute_baseline, distribute_subs, field_ids, largest_remainder, sieve_baseline
 from .errors import GridError
 from .grids import Header, lower_left
 from .landuse import CODES, KEYS, LAND_USES, ROAD_CODE, SUB_BY_CODE, SUB_LAND_USES
@@ -23,7 +24,6 @@ from .spec import CELLSIZE, DIRECTIONS, ELEVATION_CLASSES, LandscapeSpec, resolv
 from .suitability import Suitability, characteristics, default_centre_count, developing_centres, slope_degrees
 from .terrain import artificial_dem, class_shares, network_step
 from .water import Water, place_water
-from .dem_metrics import terrain_report
 
 
 @dataclass

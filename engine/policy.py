@@ -38,8 +38,17 @@ from numba import njit
 from scipy.ndimage import distance_transform_edt, minimum_filter
 
 from . import hydrology
-from .distribute import FREE, block_seeds, candidate_cells, eligibility, grow, largest_remainder, patch_quotas, \
-    place, seed_noise
+from .distribute import (
+    FREE,
+    block_seeds,
+    candidate_cells,
+    eligibility,
+    grow,
+    largest_remainder,
+    patch_quotas,
+    place,
+    seed_noise,
+)
 from .landuse import CODES, KEYS
 from .suitability import neighbour_weight
 from .water import CHANNEL_KM2, HEAD_FRACTION, MAX_HALF_WIDTH, river_keys

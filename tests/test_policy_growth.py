@@ -6,6 +6,7 @@ import functools
 
 import numpy as np
 import pytest
+from landscapes import PRESETS
 from scipy.ndimage import binary_dilation, distance_transform_edt, label, minimum_filter
 
 from engine.landscape import generate
@@ -13,8 +14,6 @@ from engine.landuse import CODES, KEYS
 from engine.policy import derive_policy
 from engine.spec import DIRECTIONS, parse_spec, preset_spec, resolve
 from engine.suitability import Suitability, characteristics, slope_degrees
-
-from landscapes import PRESETS
 
 ALPINE = {"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3}
 ORDER = ("artificial_surfaces", "arable_land", "permanent_crops", "pastures", "forest",
@@ -61,7 +60,7 @@ def _spec(case: str, mode: str):
     return parse_spec({**data, "policy_mode": mode})
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def landscape(case: str, mode: str = "plausible"):
     return generate(_spec(case, mode))
 

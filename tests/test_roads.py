@@ -4,6 +4,7 @@ import functools
 
 import numpy as np
 import pytest
+from landscapes import PRESETS, preset_landscape
 from scipy import ndimage
 
 from engine.landscape import generate
@@ -11,8 +12,6 @@ from engine.landuse import CODES, KEYS, ROAD_CODE, SUB_BY_CODE
 from engine.roads import MAX_SHARE, MAX_SLOPE, lay_roads
 from engine.spec import parse_spec
 from engine.suitability import slope_degrees
-
-from landscapes import PRESETS, preset_landscape
 
 SHARES = dict(artificial_surfaces=0.06, arable_land=0.35, permanent_crops=0.02, pastures=0.2, forest=0.25,
               shrubs_herbaceous=0.04, semi_natural_vegetation=0.03, open_spaces=0.02, water_bodies=0.03)
@@ -32,7 +31,7 @@ INVENTED = {
 CASES = list(PRESETS) + list(INVENTED)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def landscape(name: str):
     if name in PRESETS:
         return preset_landscape(name)
@@ -142,8 +141,8 @@ def test_paying_back_keeps_every_share_and_touches_the_payer():
 
 
 def test_external_baseline_gets_no_roads():
-    from engine.landscape import ExternalGrids
     from engine.grids import Header
+    from engine.landscape import ExternalGrids
     ls = preset_landscape("DE14")
     grid = np.where(ls.baseline.landuse == 0, 1, ls.baseline.landuse)
     header = Header(ncols=grid.shape[1], nrows=grid.shape[0], xllcorner=ls.xll, yllcorner=ls.yll,

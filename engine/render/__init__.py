@@ -12,7 +12,8 @@ thread that owns the GL context (GPU resources and drawing).
 from __future__ import annotations
 
 from .camera import POI, Camera, ViewParams
-from .context import identity as renderer_identity, start, stop
+from .context import identity as renderer_identity
+from .context import start, stop
 from .pipeline import camera_for, render_pixels, render_view
 
 #: Part of every view's cache key: bump whenever the same input would give other bytes.

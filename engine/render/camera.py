@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 from typing import Any, Literal
 
 import numpy as np
@@ -127,7 +127,7 @@ class ViewParams(BaseModel):
             raise _input_error(e) from None
 
     @classmethod
-    def parse(cls, data: Any) -> "ViewParams":
+    def parse(cls, data: Any) -> ViewParams:
         """Validate a mapping (or pass a ViewParams through); InputError names each field."""
         if isinstance(data, cls):
             return data
@@ -183,7 +183,7 @@ def sun_position(when: str | datetime, lat: float, lon: float) -> tuple[float, f
     """
     t = parse_datetime(when) if isinstance(when, str) else when
     if t.tzinfo is not None:
-        utc = t.astimezone(timezone.utc).replace(tzinfo=None)
+        utc = t.astimezone(UTC).replace(tzinfo=None)
     else:  # local mean solar time -> UTC
         utc = t - timedelta(hours=lon / 15.0)
     start = datetime(utc.year, 1, 1)

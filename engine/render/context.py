@@ -15,10 +15,10 @@ from __future__ import annotations
 import itertools
 import queue
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future
 from contextlib import contextmanager
-from typing import Any, Callable
+from typing import Any
 
 from ..errors import RenderUnavailable
 
@@ -41,7 +41,7 @@ def create_context():
     for libgl, libegl in LIBRARY_PAIRS:
         try:
             return moderngl.create_standalone_context(backend="egl", libgl=libgl, libegl=libegl)
-        except Exception as e:  # noqa: BLE001 - try the next pair; all failures are reported
+        except Exception as e:
             errors.append(f"{libgl}/{libegl}: {e}")
     raise RuntimeError("; ".join(errors))
 
@@ -112,7 +112,7 @@ class RenderThread:
             ctx = create_context()
             self.info = dict(vendor=ctx.info["GL_VENDOR"], renderer=ctx.info["GL_RENDERER"],
                              version=ctx.info["GL_VERSION"])
-        except Exception as e:  # noqa: BLE001 - any failure here means: no OpenGL on this machine
+        except Exception as e:
             self._failure = f"OpenGL (EGL) could not start: {e}; {PACKAGES_HINT}"
             with self._lock:
                 self._thread = None
@@ -129,7 +129,7 @@ class RenderThread:
                 continue
             try:
                 future.set_result(job(ctx, state))
-            except BaseException as e:  # noqa: BLE001 - handed to the caller, who re-raises it
+            except BaseException as e:
                 future.set_exception(e)
         for obj in state.values():
             release = getattr(obj, "release", None)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 
 #: The folder of the .glsl files, beside this module.
@@ -19,7 +19,7 @@ TEXTURE_UNITS = {"u_heights": 0, "u_cells": 1, "u_surface": 2, "u_colour": 3, "u
 _INCLUDE = re.compile(r"^#include\s+(\S+)\s*$", re.M)
 
 
-@lru_cache(maxsize=None)
+@cache
 def shader_source(name: str, defines: tuple[str, ...] = ()) -> str:
     """A .glsl file of shaders/, its ``#include`` lines expanded, and a ``#define`` for each
     of ``defines`` after the ``#version`` line."""

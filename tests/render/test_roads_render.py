@@ -21,7 +21,7 @@ SHARES = dict(artificial_surfaces=0.06, arable_land=0.35, permanent_crops=0.02, 
               shrubs_herbaceous=0.04, semi_natural_vegetation=0.03, open_spaces=0.02, water_bodies=0.03)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def lowland():
     return generate(parse_spec({"region": "ROADS", "n": 8, "seed": 3, "elevation": {"lowland": 0.6, "hills": 0.4},
                                 "scenarios": {"baseline": SHARES}}))
@@ -77,7 +77,7 @@ def test_a_road_is_drawn_in_the_road_colour(style):
     cell = open_road_cell(ls)
     centre = view_of(ls, cell, style)[93:99, 125:131].reshape(-1, 3)   # the cell's centre: on the carriageway
     before = view_of(as_pasture(ls), cell, style)[93:99, 125:131].reshape(-1, 3)
-    grey = lambda px: np.median(px.max(1) - px.min(1))  # noqa: E731
+    grey = lambda px: np.median(px.max(1) - px.min(1))
     if style == "realistic":   # asphalt: grey and dark
         assert grey(centre) < 14 and np.median(centre.mean(1)) < 120, centre
         assert not (grey(before) < 14 and np.median(before.mean(1)) < 120), "the test can fail"
