@@ -15,6 +15,8 @@ import typer
 from engine.errors import EngineError, InputError, SpecError
 
 PRESETS_HELP = "a preset NUTS x region: RO024, MT00, DE14, SE061"
+CONTROLLERS_HELP = ("a calibration's output (siat calibrate): its controllers and intervals merged into "
+                    "the spec, per land use, over the spec's own")
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="SIAT landscape generator (3DLG), perspective views and web service.")
@@ -22,35 +24,48 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 
 @app.callback()
 def _root() -> None:
-    """Subcommands: generate, render, serve, warm."""
+    """Subcommands: generate, render, serve, warm, calibrate."""
 
 
-def load_spec(region: str | None, spec_file: Path | None, seed: int | None, n: int | None):
-    """The spec from a preset region or a JSON file, with --seed / --n applied."""
-    from engine.spec import MAX_SPEC_BYTES, check_spec_bytes, parse_spec, preset_spec
+def load_spec(region: str | None, spec_file: Path | None, seed: int | None, n: int | None,
+              controllers: Path | None = None):
+    """The spec from a preset region or a JSON file, with --seed / --n applied and a
+    calibration's --controllers file merged in."""
+    from engine.spec import parse_spec, preset_spec
     if (region is None) == (spec_file is None):
         raise SpecError(("--region/--spec", "give exactly one of --region CODE or --spec FILE.json"))
     if region is not None:
-        return preset_spec(region, seed=seed, n=n)
+        sp = preset_spec(region, seed=seed, n=n)
+    else:
+        data = _json_file(spec_file, "--spec")
+        if not isinstance(data, dict):
+            raise SpecError(("--spec", "the spec must be a JSON object"))
+        if seed is not None:
+            data["seed"] = seed
+        if n is not None:
+            data["n"] = n
+        sp = parse_spec(data)
+    if controllers is not None:
+        from engine.calibrate import merge_overrides
+        sp = merge_overrides(sp, _json_file(controllers, "--controllers"), "--controllers")
+    return sp
+
+
+def _json_file(path: Path, option: str):
+    """A JSON file of at most a spec's size limit, or a SpecError naming the option."""
+    from engine.spec import MAX_SPEC_BYTES, check_spec_bytes
     try:
-        with spec_file.open("rb") as f:
+        with path.open("rb") as f:
             raw = f.read(MAX_SPEC_BYTES + 1)  # not more than the limit, whatever the file holds
-        size = spec_file.stat().st_size if len(raw) > MAX_SPEC_BYTES else 0  # a FIFO's is 0
-        check_spec_bytes(max(len(raw), size), "--spec")
-        data = json.loads(raw.decode("utf-8"))
+        size = path.stat().st_size if len(raw) > MAX_SPEC_BYTES else 0  # a FIFO's is 0
+        check_spec_bytes(max(len(raw), size), option)
+        return json.loads(raw.decode("utf-8"))
     except FileNotFoundError:
-        raise SpecError(("--spec", f"{spec_file}: no such file")) from None
+        raise SpecError((option, f"{path}: no such file")) from None
     except OSError as e:
-        raise SpecError(("--spec", f"{spec_file}: cannot read it ({e.strerror or e})")) from None
+        raise SpecError((option, f"{path}: cannot read it ({e.strerror or e})")) from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise SpecError(("--spec", f"{spec_file}: not valid JSON ({e})")) from None
-    if not isinstance(data, dict):
-        raise SpecError(("--spec", "the spec must be a JSON object"))
-    if seed is not None:
-        data["seed"] = seed
-    if n is not None:
-        data["n"] = n
-    return parse_spec(data)
+        raise SpecError((option, f"{path}: not valid JSON ({e})")) from None
 
 
 def _out_dir(out: Path, option: str = "--out") -> Path:
@@ -87,6 +102,7 @@ def generate(
                                            help="an ESRI ASCII baseline land-use grid (codes 1..9)"),
     all_presets: bool = typer.Option(False, "--all-presets", help="batch: every preset region"),
     seeds: Optional[str] = typer.Option(None, "--seeds", help="batch: comma-separated seeds, e.g. 1,2,3"),
+    controllers: Optional[Path] = typer.Option(None, "--controllers", help=CONTROLLERS_HELP),
 ):
     """Generate a landscape: dem.asc, baseline.asc, <policy>.asc, <policy>-changes.asc,
     sub-land-use grids (each with .prj), report.json and preview.png."""
@@ -104,11 +120,11 @@ def generate(
         _out_dir(out)
         with typer.progressbar(jobs, label="generating", file=sys.stderr) as bar:
             for r, s in bar:
-                sp = load_spec(r, None if r else spec, s, n)
+                sp = load_spec(r, None if r else spec, s, n, controllers)
                 write_all(make(sp, _external(dem, landuse)), out / sp.region / f"seed-{sp.seed}")
         typer.echo(f"wrote {len(jobs)} landscapes under {out}")
         return
-    sp = load_spec(region, spec, seed, n)
+    sp = load_spec(region, spec, seed, n, controllers)
     external = _external(dem, landuse)
     _out_dir(out)
     ls = make(sp, external)
@@ -143,6 +159,7 @@ def render(
     background: Optional[str] = typer.Option(None, "--background", help="sky colour, hex: #87ceeb"),
     antialias: bool = typer.Option(True, "--antialias/--no-antialias",
                                    help="smooth edges (default); raw pixels without"),
+    controllers: Optional[Path] = typer.Option(None, "--controllers", help=CONTROLLERS_HELP),
 ):
     """Render a perspective view of a landscape to a JPEG or PNG file."""
     from app.params import IMAGE_SUFFIXES, view_params
@@ -158,7 +175,7 @@ def render(
                           "roll": roll, "width": width, "height": height, "datetime": datetime,
                           "quality": quality, "poi": poi, "highlight": highlight, "legend": legend,
                           "background": background, "antialias": antialias, "format": IMAGE_SUFFIXES[suffix]})
-    sp = load_spec(region, spec, seed, n)
+    sp = load_spec(region, spec, seed, n, controllers)
     if scenario not in sp.scenarios:
         from engine.errors import NotFoundError
         raise NotFoundError(f"--scenario: {scenario!r} is not in the spec; it has {', '.join(sp.scenarios)}",
@@ -277,6 +294,76 @@ def warm(
                     child.join()
     typer.echo(f"warm: {len(jobs)} views ({counts['rendered']} rendered, {counts['cached']} already cached) "
                f"in {time.perf_counter() - start:.1f} s, {processes} process{'es' if processes > 1 else ''}")
+
+
+@app.command()
+def calibrate(
+    landcover: Path = typer.Option(..., "--landcover",
+                                   help="a real land-cover grid: GeoTIFF or ESRI ASCII, projected (cells in m)"),
+    out: Path = typer.Option(..., "--out", help="JSON file to write: {\"controllers\": ..., \"intervals\": ...}"),
+    classes: Optional[Path] = typer.Option(None, "--classes",
+                                           help="class table, JSON or CSV (code,land_use); default NLCD "
+                                                "(engine/data/nlcd-classes.json)"),
+    seed: int = typer.Option(0, "--seed", help="seeds the optimiser and the landscapes it generates"),
+    n: int = typer.Option(8, "--n", help="landscapes of (2**n+1)^2 cells of 20 m; they must cover a window"),
+    window_km: float = typer.Option(5.0, "--window-km", help="window side, km"),
+    elevation: Optional[str] = typer.Option(None, "--elevation",
+                                            help="the landscapes' elevation shares, e.g. lowland=0.4,hills=0.6"),
+    windows: Optional[int] = typer.Option(None, "--windows", min=1, help="tuning windows (spread over the grid's first half)"),
+    popsize: Optional[int] = typer.Option(None, "--popsize", min=1, help="candidates per generation, times the parameters"),
+    maxiter: Optional[int] = typer.Option(None, "--maxiter", min=0, help="generations of differential evolution"),
+    report: Optional[Path] = typer.Option(None, "--report",
+                                          help="also write the fit as JSON: windows, errors before and after"),
+):
+    """Tune the controllers, intervals and patch sizes to a real land-cover grid: generated
+    landscapes with each 5 km window's shares should have its class metrics (patch density,
+    mean patch area, edge density, largest patch index, shape index). Prints the median
+    relative error on held-out windows (the grid's second half), defaults and calibrated."""
+    from engine import calibrate as cal
+    from engine.grids import atomic_write
+    heights = _elevation(elevation)
+    grid, cellsize = cal.read_landcover(landcover, cal.load_classes(classes))
+    _out_dir(out.parent)
+    bar = None
+
+    def progress(done: int, total: int) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = typer.progressbar(length=total, label="calibrating", file=sys.stderr)
+            bar.__enter__()
+        bar.update(done - bar.pos)
+
+    try:
+        result = cal.calibrate(grid, cellsize, seed=seed, n=n, window_m=window_km * 1000.0,
+                               elevation=heights, progress=progress,
+                               popsize=popsize or cal.POPSIZE, maxiter=cal.MAXITER if maxiter is None else maxiter,
+                               tune_windows=windows or cal.TUNE_WINDOWS)
+    finally:
+        if bar is not None:
+            bar.__exit__(None, None, None)
+    atomic_write(out, json.dumps(result.overrides, indent=2) + "\n")
+    if report is not None:
+        _out_dir(report.parent, "--report")
+        atomic_write(report, json.dumps(cal.result_report(result), indent=2) + "\n")
+    typer.echo(f"held-out windows: median relative error {result.default['median']:.3f} (defaults) -> "
+               f"{result.calibrated['median']:.3f} (calibrated); {result.evaluations} candidates in "
+               f"{result.seconds:.0f} s; wrote {out}")
+
+
+def _elevation(text: str | None) -> dict | None:
+    if text is None:
+        return None
+    from engine.spec import ELEVATION_CLASSES
+    out = {}
+    for part in _names(text, "--elevation"):
+        key, eq, value = part.partition("=")
+        try:
+            out[key.strip()] = float(value)
+        except ValueError:
+            eq = ""
+        if not eq or key.strip() not in ELEVATION_CLASSES:
+            raise InputError(("--elevation", f"{part!r}: give class=share, classes {', '.join(ELEVATION_CLASSES)}"))
+    return out
 
 
 def _env_settings():
