@@ -303,7 +303,7 @@ def calibrate(
     out: Path = typer.Option(..., "--out", help="JSON file to write: {\"controllers\": ..., \"intervals\": ...}"),
     classes: Optional[Path] = typer.Option(None, "--classes",
                                            help="class table, JSON or CSV (code,land_use); default NLCD "
-                                                "(engine/data/nlcd-classes.json)"),
+                                                "(engine/data/nlcd_classes.json)"),
     seed: int = typer.Option(0, "--seed", help="seeds the optimiser and the landscapes it generates"),
     n: int = typer.Option(8, "--n", help="landscapes of (2**n+1)^2 cells of 20 m; they must cover a window"),
     window_km: float = typer.Option(5.0, "--window-km", help="window side, km"),

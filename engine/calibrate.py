@@ -3,7 +3,7 @@ intervals and patch sizes so that generated landscapes with a real window's shar
 window's class metrics (engine.landmetrics).
 
 1. A real land-cover grid (GeoTIFF or ESRI ASCII, projected, in metres) is reclassified to the
-   nine land uses by a class table (default: NLCD, engine/data/nlcd-classes.json).
+   nine land uses by a class table (default: NLCD, engine/data/nlcd_classes.json).
 2. It is cut into windows of ``window_m`` (5 km). The grid's longer axis is split in two: the
    windows of the first half tune, those of the second half (no cell in common) are held out
    to judge the result.
@@ -68,7 +68,7 @@ def load_classes(path: str | Path | None = None) -> dict[int, str]:
     """A class table: real class code -> land-use key. JSON ({"classes": {"11": "water_bodies"}}
     or a flat object) or CSV (code,land_use; a header row is skipped). Default: NLCD."""
     if path is None:
-        text, suffix = resources.files("engine").joinpath("data/nlcd-classes.json").read_text("utf-8"), ".json"
+        text, suffix = resources.files("engine").joinpath("data/nlcd_classes.json").read_text("utf-8"), ".json"
     else:
         path = Path(path)
         try:
@@ -110,7 +110,8 @@ def read_landcover(path: str | Path, classes: dict[int, str]) -> tuple[np.ndarra
                                          "(gdalwarp -t_srs EPSG:3035 -tr 30 30)"))
     if abs(res[0] - res[1]) > 1e-6 * res[0]:
         raise InputError(("--landcover", f"{path}: cells of {res[0]:g} x {res[1]:g} m; square cells only"))
-    lut = np.zeros(max(max(classes), int(values.max() or 0)) + 1, np.uint8)
+    top = int(values.max()) if values.count() else 0
+    lut = np.zeros(max(max(classes), top, 0) + 1, np.uint8)
     for code, key in classes.items():
         if code >= 0:
             lut[code] = CODES[key]
@@ -286,10 +287,17 @@ def calibrate(grid: np.ndarray, cellsize: float, *, seed: int = 0, n: int = 8, w
     start = time.perf_counter()
     elevation = dict(elevation or DEFAULT_ELEVATION)
     tune_all, test_all = windows(grid, cellsize, window_m)
+    if (2 ** n + 1) * CELLSIZE < tune_all[0].grid.shape[0] * cellsize:
+        raise InputError(("--n", f"n = {n} makes {(2 ** n + 1) * CELLSIZE / 1000:g} km landscapes, less than "
+                                 f"the {window_m / 1000:g} km window"))
     tune, test = spread(tune_all, tune_windows), spread(test_all, test_windows)
     for stream, wins in ((1, tune), (2, test)):  # held-out seeds do not hang on the tuning's
         for w, s in zip(wins, np.random.SeedSequence([seed, stream]).generate_state(len(wins), np.uint64)):
             w.seed = int(s >> np.uint64(1))
+    try:  # a bad --elevation now, not in the first candidate
+        parse_spec({"region": "CALIBRATE", "n": n, "elevation": elevation, "scenarios": {"baseline": tune[0].shares}})
+    except SpecError as e:
+        raise InputError([(f"--elevation ({f})" if f.startswith("elevation") else f, r) for f, r in e.problems]) from None
     space = Space(tuned_keys(tune))
     if not space.keys:
         raise InputError(("--landcover", "no land use but the largest holds 1 % of the windows: nothing to tune"))

@@ -35,10 +35,9 @@ def min_perimeter(cells: np.ndarray) -> np.ndarray:
     return np.where(m == n * n, 4 * n, np.where(m <= n * (n + 1), 4 * n + 2, 4 * n + 4))
 
 
-def _exposed_sides(mask: np.ndarray, border: bool) -> np.ndarray:
-    """Per cell of ``mask``: how many of its four sides face a cell outside it (the grid's
-    border counts when ``border``)."""
-    padded = np.pad(mask, 1, constant_values=not border)
+def _exposed_sides(mask: np.ndarray) -> np.ndarray:
+    """Per cell of ``mask``: how many of its four sides face a cell outside it or the border."""
+    padded = np.pad(mask, 1, constant_values=False)
     rows, cols = mask.shape
     out = np.zeros(mask.shape, np.int8)
     for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
@@ -59,7 +58,7 @@ def class_metrics(grid: np.ndarray, cellsize: float, codes) -> np.ndarray:
             continue
         labels, n = ndimage.label(mask, structure=_EIGHT)
         cells = np.bincount(labels.ravel(), minlength=n + 1)[1:]
-        perimeter = np.bincount(labels.ravel(), weights=_exposed_sides(mask, True).ravel(), minlength=n + 1)[1:]
+        perimeter = np.bincount(labels.ravel(), weights=_exposed_sides(mask).ravel(), minlength=n + 1)[1:]
         # edge: sides facing a cell of another class (not the border, not no-data)
         other = data & ~mask
         facing = sum(np.count_nonzero(mask[a] & other[b]) for a, b in _PAIRS)

@@ -137,11 +137,12 @@ def test_nlcd_grid_windows_are_disjoint_halves():
 
 @needs_nlcd
 def test_calibrated_generator_is_twice_as_close_on_held_out_windows():
-    """The issue's check, on the shared NLCD grid, with a small budget (2 tuning windows,
-    2 x 16 candidates for 6 generations): the median relative error of the five class metrics
-    over the 8 held-out windows and their classes of >= 1 %."""
+    """The issue's check, on the shared NLCD grid, with a small budget (3 tuning windows,
+    16 candidates for 9 generations): the median relative error of the five class metrics
+    over the 8 held-out windows and their classes of >= 1 %. (Measured when written: 0.56 ->
+    0.20, and 2.6-2.9x closer for seeds 0-2.)"""
     grid, cellsize = read_landcover(NLCD, load_classes())
-    r = calibrate(grid, cellsize, seed=0, popsize=2, maxiter=5, tune_windows=2)
+    r = calibrate(grid, cellsize, seed=0, popsize=1, maxiter=8, tune_windows=3)
     assert len(r.windows["held_out"]) == 8
     assert r.default["median"] > 0.4                 # the defaults are far off: a check that can fail
     assert r.calibrated["median"] <= 0.5 * r.default["median"], (r.default, r.calibrated)
