@@ -309,9 +309,14 @@ def calibrate(
     window_km: float = typer.Option(5.0, "--window-km", help="window side, km"),
     elevation: Optional[str] = typer.Option(None, "--elevation",
                                             help="the landscapes' elevation shares, e.g. lowland=0.4,hills=0.6"),
-    windows: Optional[int] = typer.Option(None, "--windows", min=1, help="tuning windows (spread over the grid's first half)"),
-    popsize: Optional[int] = typer.Option(None, "--popsize", min=1, help="candidates per generation, times the parameters"),
-    maxiter: Optional[int] = typer.Option(None, "--maxiter", min=0, help="generations of differential evolution"),
+    windows: Optional[int] = typer.Option(None, "--windows", min=1,
+                                          help="tuning windows, spread over the grid's first half (default 4)"),
+    popsize: Optional[int] = typer.Option(None, "--popsize", min=1,
+                                          help="candidates per generation, times the parameters (default 2)"),
+    maxiter: Optional[int] = typer.Option(None, "--maxiter", min=0,
+                                          help="generations of differential evolution after the first (default 15)"),
+    min_patch_ha: float = typer.Option(0.05, "--min-patch-ha",
+                                       help="smallest patch_ha tried, ha (default 0.05: two cells)"),
     report: Optional[Path] = typer.Option(None, "--report",
                                           help="also write the fit as JSON: windows, errors before and after"),
 ):
@@ -337,7 +342,7 @@ def calibrate(
         result = cal.calibrate(grid, cellsize, seed=seed, n=n, window_m=window_km * 1000.0,
                                elevation=heights, progress=progress,
                                popsize=popsize or cal.POPSIZE, maxiter=cal.MAXITER if maxiter is None else maxiter,
-                               tune_windows=windows or cal.TUNE_WINDOWS)
+                               tune_windows=windows or cal.TUNE_WINDOWS, min_patch_ha=min_patch_ha)
     finally:
         if bar is not None:
             bar.__exit__(None, None, None)

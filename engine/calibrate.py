@@ -44,7 +44,7 @@ from .errors import InputError, SpecError
 from .landmetrics import METRICS, class_metrics
 from .landscape import generate
 from .landuse import CODES, KEYS
-from .spec import CELLSIZE, DEFAULT_CONTROLLERS, DEFAULT_INTERVALS, parse_spec
+from .spec import CELLSIZE, DEFAULT_CONTROLLERS, DEFAULT_INTERVALS, parse_spec, resolve
 
 MIN_SHARE = 0.01          # a class's metrics count where it holds 1 % of the window or more
 ERROR_CAP = 2.0           # relative errors beyond 200 % count as 200 % in the objective
@@ -53,10 +53,14 @@ DEFAULT_ELEVATION = {"lowland": 0.4, "hills": 0.6}   # the shares' terrain, when
 UNTUNED = ("water_bodies",)
 #: The default budget: POPSIZE x (4 x tuned land uses) candidates per generation, MAXITER
 #: generations after the first, each candidate one n = 8 landscape per tuning window (about
-#: 0.1 s each on one core): ~500 candidates, ~3-4 minutes on an idle core for four tuned uses.
+#: 0.07 s each on one core): 512 candidates for four tuned uses, 145 s on a busy 2-core machine.
 POPSIZE, MAXITER, TUNE_WINDOWS = 2, 15, 4
+#: The smallest bound of patch_ha, 2 cells of 20 m: NLCD's Augusta asks for patches of about
+#: 1 ha and less. (The generator grows patches of a few ha and less as NW-SE streaks, which the
+#: five metrics do not see: landmetrics.diagonal_bias does. See the README.)
+MIN_PATCH_HA = 0.05
 #: Bounds of the tuned parameters (log10 ha for patch_ha).
-BOUNDS = {"patch_ha": (math.log10(0.05), math.log10(500.0)), "neighbours": (0.0, 8.0),
+BOUNDS = {"patch_ha": (math.log10(MIN_PATCH_HA), math.log10(500.0)), "neighbours": (0.0, 8.0),
           "site": (0.0, 8.0), "min_neighbours": (0, 5)}
 PARAMS = tuple(BOUNDS)
 CODE_LIST = [CODES[k] for k in KEYS]
@@ -225,10 +229,12 @@ def summary(errors: list[np.ndarray]) -> dict:
 class Space:
     """The tuned parameters: PARAMS for each land use of ``keys``."""
     keys: list[str]
+    min_patch_ha: float = MIN_PATCH_HA
 
     @property
     def bounds(self) -> list[tuple[float, float]]:
-        return [BOUNDS[p] for _ in self.keys for p in PARAMS]
+        lowest = {**BOUNDS, "patch_ha": (math.log10(self.min_patch_ha), BOUNDS["patch_ha"][1])}
+        return [lowest[p] for _ in self.keys for p in PARAMS]
 
     @property
     def integrality(self) -> np.ndarray:
@@ -277,6 +283,7 @@ class Result:
 def calibrate(grid: np.ndarray, cellsize: float, *, seed: int = 0, n: int = 8, window_m: float = WINDOW_M,
               elevation: dict | None = None, popsize: int = POPSIZE, maxiter: int = MAXITER,
               tune_windows: int | None = TUNE_WINDOWS, test_windows: int | None = None,
+              min_patch_ha: float = MIN_PATCH_HA,
               progress: Callable[[int, int], None] | None = None) -> Result:
     """Tune the generator to the real ``grid`` (land-use codes, 0 = no data). ``popsize`` x
     the number of parameters candidates per generation, ``maxiter`` generations, each
@@ -285,6 +292,9 @@ def calibrate(grid: np.ndarray, cellsize: float, *, seed: int = 0, n: int = 8, w
 
     from scipy.optimize import differential_evolution
     start = time.perf_counter()
+    if not MIN_PATCH_HA <= min_patch_ha < 10 ** BOUNDS["patch_ha"][1]:
+        raise InputError(("--min-patch-ha", f"must be {MIN_PATCH_HA:g} ha or more and under "
+                                            f"{10 ** BOUNDS['patch_ha'][1]:g} ha"))
     elevation = dict(elevation or DEFAULT_ELEVATION)
     tune_all, test_all = windows(grid, cellsize, window_m)
     if (2 ** n + 1) * CELLSIZE < tune_all[0].grid.shape[0] * cellsize:
@@ -295,10 +305,12 @@ def calibrate(grid: np.ndarray, cellsize: float, *, seed: int = 0, n: int = 8, w
         for w, s in zip(wins, np.random.SeedSequence([seed, stream]).generate_state(len(wins), np.uint64)):
             w.seed = int(s >> np.uint64(1))
     try:  # a bad --elevation now, not in the first candidate
-        parse_spec({"region": "CALIBRATE", "n": n, "elevation": elevation, "scenarios": {"baseline": tune[0].shares}})
+        resolve(parse_spec({"region": "CALIBRATE", "n": n, "elevation": elevation,
+                            "scenarios": {"baseline": tune[0].shares}}))
     except SpecError as e:
-        raise InputError([(f"--elevation ({f})" if f.startswith("elevation") else f, r) for f, r in e.problems]) from None
-    space = Space(tuned_keys(tune))
+        raise InputError([(f"--elevation ({f})" if f.startswith("elevation") else f, r)
+                          for f, r in e.problems]) from None
+    space = Space(tuned_keys(tune), min_patch_ha)
     if not space.keys:
         raise InputError(("--landcover", "no land use but the largest holds 1 % of the windows: nothing to tune"))
     total = popsize * len(space.bounds) * (maxiter + 1)

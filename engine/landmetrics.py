@@ -79,3 +79,14 @@ def as_dict(values: np.ndarray, codes, names: dict[int, str] | None = None) -> d
         if not np.isnan(row).all():
             out[(names or {}).get(code, str(code))] = {m: round(float(v), 4) for m, v in zip(METRICS, row)}
     return out
+
+
+def diagonal_bias(grid: np.ndarray, codes) -> float:
+    """Same-class neighbours along the NW-SE diagonal over those along the NE-SW one, for cells
+    of ``codes``: 1 where patches have no preferred direction (real land cover: 0.98-1.02 in
+    the NLCD windows). A diagnostic of the generator, not one of the calibrated METRICS."""
+    grid = np.asarray(grid)
+    mine = np.isin(grid, list(codes))
+    se = np.count_nonzero(mine[:-1, :-1] & (grid[:-1, :-1] == grid[1:, 1:]))
+    sw = np.count_nonzero(mine[:-1, 1:] & (grid[:-1, 1:] == grid[1:, :-1]))
+    return se / sw if sw else float("nan")

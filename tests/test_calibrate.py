@@ -15,7 +15,7 @@ import pytest
 from engine.calibrate import (calibrate, load_classes, merge_overrides, read_landcover, tuned_keys,
                               windows)
 from engine.errors import InputError, SpecError
-from engine.landmetrics import METRICS, class_metrics, min_perimeter
+from engine.landmetrics import METRICS, class_metrics, diagonal_bias, min_perimeter
 from engine.landscape import generate
 from engine.landuse import CODES
 from engine.spec import parse_spec, preset_spec
@@ -82,6 +82,30 @@ def test_metrics_per_area_do_not_depend_on_the_cell_size():
     g = rng.integers(1, 4, (20, 20)).astype(np.uint8)
     coarse, fine = metrics(g, 20.0), metrics(np.kron(g, np.ones((2, 2), np.uint8)), 10.0)
     assert np.allclose(coarse[:, :SHAPE], fine[:, :SHAPE])
+
+
+def test_diagonal_bias():
+    g = np.ones((20, 20), np.uint8)
+    for i in range(0, 20, 4):
+        g[np.arange(20 - i), np.arange(i, 20)] = 2      # NW-SE lines: 19 + 15 + 11 + 7 + 3 pairs
+    g[19, 0] = g[18, 1] = 3                             # one NE-SW pair
+    assert diagonal_bias(g, [2, 3]) == pytest.approx(55 / 1)
+    assert diagonal_bias(g[:, ::-1], [2, 3]) == pytest.approx(1 / 55)
+    assert diagonal_bias(np.full((9, 9), 2, np.uint8), [2]) == 1.0
+
+
+@pytest.mark.xfail(reason="engine.distribute: small patches (patch_ha of a few cells) grow as NW-SE "
+                          "streaks, the young patch's frontier taken in the order it was queued; "
+                          "calibration to NLCD asks for such patches", strict=False)
+def test_small_patches_have_no_preferred_direction():
+    """A generator check for the placement (not calibration): real land cover has none."""
+    shares = {"forest": 0.8, "pastures": 0.1, "shrubs_herbaceous": 0.05, "artificial_surfaces": 0.05,
+              "arable_land": 0, "permanent_crops": 0, "open_spaces": 0, "water_bodies": 0,
+              "semi_natural_vegetation": 0}
+    small = {k: {"patch_ha": 0.3} for k in ("pastures", "shrubs_herbaceous", "artificial_surfaces")}
+    spec = parse_spec({"region": "X", "n": 8, "seed": 3, "elevation": {"lowland": 0.4, "hills": 0.6},
+                       "intervals": small, "scenarios": {"baseline": shares}})
+    assert diagonal_bias(generate(spec).baseline.landuse, [1, 4, 6]) < 1.1
 
 
 def test_patch_counts_match_a_flood_fill():
@@ -209,3 +233,8 @@ def test_siat_calibrate_refuses_bad_input(tmp_path):
     assert r.returncode == 2 and "--landcover" in r.stderr
     r = siat("calibrate", "--landcover", str(NLCD), "--elevation", "plains=1", "--out", str(tmp_path / "c.json"))
     assert r.returncode == 2 and "--elevation" in r.stderr
+    r = siat("calibrate", "--landcover", str(NLCD), "--elevation", "lowland=0.3", "--out", str(tmp_path / "c.json"))
+    assert r.returncode == 2 and "--elevation" in r.stderr and "sum" in r.stderr
+    r = siat("calibrate", "--landcover", str(NLCD), "--min-patch-ha", "0.01", "--out", str(tmp_path / "c.json"))
+    assert r.returncode == 2 and "--min-patch-ha" in r.stderr
+    assert not (tmp_path / "c.json").exists()
