@@ -94,9 +94,10 @@ def test_diagonal_bias():
     assert diagonal_bias(np.full((9, 9), 2, np.uint8), [2]) == 1.0
 
 
-@pytest.mark.xfail(reason="engine.distribute: small patches (patch_ha of a few cells) grow as NW-SE "
-                          "streaks, the young patch's frontier taken in the order it was queued; "
-                          "calibration to NLCD asks for such patches", strict=False)
+@pytest.mark.xfail(reason="engine.distribute.grow: small patches grow as NW-SE streaks: a placed cell's "
+                          "neighbours are queued in _OFFS order, (1, 1) last, and a bucket is last in, "
+                          "first out (mirroring _OFFS's columns flips the bias to 0.81); calibration to "
+                          "NLCD asks for such small patches", strict=False)
 def test_small_patches_have_no_preferred_direction():
     """A generator check for the placement (not calibration): real land cover has none."""
     shares = {"forest": 0.8, "pastures": 0.1, "shrubs_herbaceous": 0.05, "artificial_surfaces": 0.05,
