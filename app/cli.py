@@ -8,7 +8,6 @@ import os
 import signal
 import sys
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -92,17 +91,17 @@ def _external(dem: Path | None, landuse: Path | None):
 def generate(
     out: Path = typer.Option(..., "--out",
                              help="directory to write the grids, report.json and preview.png into"),
-    region: Optional[str] = typer.Option(None, "--region", help=PRESETS_HELP),
-    spec: Optional[Path] = typer.Option(None, "--spec", help="a landscape spec (JSON)"),
-    seed: Optional[int] = typer.Option(None, "--seed", help="random seed (overrides the spec's)"),
-    n: Optional[int] = typer.Option(None, "--n", help="grid of (2**n+1)^2 cells of 20 m, 5..11"),
-    dem: Optional[Path] = typer.Option(None, "--dem",
+    region: str | None = typer.Option(None, "--region", help=PRESETS_HELP),
+    spec: Path | None = typer.Option(None, "--spec", help="a landscape spec (JSON)"),
+    seed: int | None = typer.Option(None, "--seed", help="random seed (overrides the spec's)"),
+    n: int | None = typer.Option(None, "--n", help="grid of (2**n+1)^2 cells of 20 m, 5..11"),
+    dem: Path | None = typer.Option(None, "--dem",
                                        help="an ESRI ASCII DEM to use instead of the generated one"),
-    landuse: Optional[Path] = typer.Option(None, "--landuse",
+    landuse: Path | None = typer.Option(None, "--landuse",
                                            help="an ESRI ASCII baseline land-use grid (codes 1..9)"),
     all_presets: bool = typer.Option(False, "--all-presets", help="batch: every preset region"),
-    seeds: Optional[str] = typer.Option(None, "--seeds", help="batch: comma-separated seeds, e.g. 1,2,3"),
-    controllers: Optional[Path] = typer.Option(None, "--controllers", help=CONTROLLERS_HELP),
+    seeds: str | None = typer.Option(None, "--seeds", help="batch: comma-separated seeds, e.g. 1,2,3"),
+    controllers: Path | None = typer.Option(None, "--controllers", help=CONTROLLERS_HELP),
 ):
     """Generate a landscape: dem.asc, baseline.asc, <policy>.asc, <policy>-changes.asc,
     sub-land-use grids (each with .prj), report.json and preview.png."""
@@ -137,29 +136,29 @@ def generate(
 @app.command()
 def render(
     out: Path = typer.Option(..., "--out", help="image file to write: .jpg/.jpeg or .png"),
-    region: Optional[str] = typer.Option(None, "--region", help=PRESETS_HELP),
-    spec: Optional[Path] = typer.Option(None, "--spec", help="a landscape spec (JSON)"),
+    region: str | None = typer.Option(None, "--region", help=PRESETS_HELP),
+    spec: Path | None = typer.Option(None, "--spec", help="a landscape spec (JSON)"),
     scenario: str = typer.Option("baseline", "--scenario", help="baseline or a policy case (CAP209, ...)"),
     style: str = typer.Option("realistic", "--style", help="realistic | schematic"),
-    seed: Optional[int] = typer.Option(None, "--seed"),
-    n: Optional[int] = typer.Option(None, "--n"),
-    yaw: Optional[float] = typer.Option(None, "--yaw", help="view direction, degrees clockwise from north"),
-    pitch: Optional[float] = typer.Option(None, "--pitch",
+    seed: int | None = typer.Option(None, "--seed"),
+    n: int | None = typer.Option(None, "--n"),
+    yaw: float | None = typer.Option(None, "--yaw", help="view direction, degrees clockwise from north"),
+    pitch: float | None = typer.Option(None, "--pitch",
                                           help="degrees; positive: above the POI, looking down"),
-    distance: Optional[float] = typer.Option(None, "--distance", help="m from observer to POI"),
-    aov: Optional[float] = typer.Option(None, "--aov", help="full vertical angle of view, degrees"),
-    roll: Optional[float] = typer.Option(None, "--roll"),
-    width: Optional[int] = typer.Option(None, "--width"),
-    height: Optional[int] = typer.Option(None, "--height"),
-    datetime: Optional[str] = typer.Option(None, "--datetime", help="ISO 8601: the sun's position"),
-    quality: Optional[int] = typer.Option(None, "--quality", help="JPEG quality 1..100"),
-    poi: Optional[str] = typer.Option(None, "--poi", help="x,y[,z] landscape-local metres"),
+    distance: float | None = typer.Option(None, "--distance", help="m from observer to POI"),
+    aov: float | None = typer.Option(None, "--aov", help="full vertical angle of view, degrees"),
+    roll: float | None = typer.Option(None, "--roll"),
+    width: int | None = typer.Option(None, "--width"),
+    height: int | None = typer.Option(None, "--height"),
+    datetime: str | None = typer.Option(None, "--datetime", help="ISO 8601: the sun's position"),
+    quality: int | None = typer.Option(None, "--quality", help="JPEG quality 1..100"),
+    poi: str | None = typer.Option(None, "--poi", help="x,y[,z] landscape-local metres"),
     highlight: bool = typer.Option(False, "--highlight", help="changed cells in dark blue"),
     legend: bool = typer.Option(False, "--legend", help="a legend of the land uses in view"),
-    background: Optional[str] = typer.Option(None, "--background", help="sky colour, hex: #87ceeb"),
+    background: str | None = typer.Option(None, "--background", help="sky colour, hex: #87ceeb"),
     antialias: bool = typer.Option(True, "--antialias/--no-antialias",
                                    help="smooth edges (default); raw pixels without"),
-    controllers: Optional[Path] = typer.Option(None, "--controllers", help=CONTROLLERS_HELP),
+    controllers: Path | None = typer.Option(None, "--controllers", help=CONTROLLERS_HELP),
 ):
     """Render a perspective view of a landscape to a JPEG or PNG file."""
     from app.params import IMAGE_SUFFIXES, view_params
@@ -188,9 +187,9 @@ def render(
 
 @app.command()
 def serve(
-    host: Optional[str] = typer.Option(None, "--host",
+    host: str | None = typer.Option(None, "--host",
                                        help="address to bind (default SIAT_HOST or 127.0.0.1)"),
-    port: Optional[int] = typer.Option(None, "--port", help="port (default SIAT_PORT or 8000)"),
+    port: int | None = typer.Option(None, "--port", help="port (default SIAT_PORT or 8000)"),
     workers: int = typer.Option(1, "--workers", envvar="SIAT_WORKERS", min=1,
                                 help="worker processes (default SIAT_WORKERS or 1)"),
 ):
@@ -234,8 +233,8 @@ WARM_YAWS = "0,90,180,270"
 
 @app.command()
 def warm(
-    regions: Optional[str] = typer.Option(None, "--regions", help="comma-separated presets (default: all)"),
-    scenarios: Optional[str] = typer.Option(None, "--scenarios",
+    regions: str | None = typer.Option(None, "--regions", help="comma-separated presets (default: all)"),
+    scenarios: str | None = typer.Option(None, "--scenarios",
                                             help="comma-separated scenarios (default: each region's all)"),
     styles: str = typer.Option("realistic,schematic", "--styles", help="comma-separated render styles"),
     yaws: str = typer.Option(WARM_YAWS, "--yaws", help="viewpoints: degrees clockwise from north"),
@@ -301,23 +300,23 @@ def calibrate(
     landcover: Path = typer.Option(..., "--landcover",
                                    help="a real land-cover grid: GeoTIFF or ESRI ASCII, projected (cells in m)"),
     out: Path = typer.Option(..., "--out", help="JSON file to write: {\"controllers\": ..., \"intervals\": ...}"),
-    classes: Optional[Path] = typer.Option(None, "--classes",
+    classes: Path | None = typer.Option(None, "--classes",
                                            help="class table, JSON or CSV (code,land_use); default NLCD "
                                                 "(engine/data/nlcd_classes.json)"),
     seed: int = typer.Option(0, "--seed", help="seeds the optimiser and the landscapes it generates"),
     n: int = typer.Option(8, "--n", help="landscapes of (2**n+1)^2 cells of 20 m; they must cover a window"),
     window_km: float = typer.Option(5.0, "--window-km", help="window side, km"),
-    elevation: Optional[str] = typer.Option(None, "--elevation",
+    elevation: str | None = typer.Option(None, "--elevation",
                                             help="the landscapes' elevation shares, e.g. lowland=0.4,hills=0.6"),
-    windows: Optional[int] = typer.Option(None, "--windows", min=1,
+    windows: int | None = typer.Option(None, "--windows", min=1,
                                           help="tuning windows, spread over the grid's first half (default 4)"),
-    popsize: Optional[int] = typer.Option(None, "--popsize", min=1,
+    popsize: int | None = typer.Option(None, "--popsize", min=1,
                                           help="candidates per generation, times the parameters (default 2)"),
-    maxiter: Optional[int] = typer.Option(None, "--maxiter", min=0,
+    maxiter: int | None = typer.Option(None, "--maxiter", min=0,
                                           help="generations of differential evolution after the first (default 15)"),
     min_patch_ha: float = typer.Option(0.05, "--min-patch-ha",
                                        help="smallest patch_ha tried, ha (default 0.05: two cells)"),
-    report: Optional[Path] = typer.Option(None, "--report",
+    report: Path | None = typer.Option(None, "--report",
                                           help="also write the fit as JSON: windows, errors before and after"),
 ):
     """Tune the controllers, intervals and patch sizes to a real land-cover grid: generated
@@ -374,6 +373,7 @@ def _elevation(text: str | None) -> dict | None:
 def _env_settings():
     """Settings from SIAT_*; a bad value is a clear error naming the variable, not a traceback."""
     from pydantic import ValidationError
+
     from app.settings import Settings
     try:
         return Settings()
@@ -433,8 +433,8 @@ def _names(text: str, option: str) -> list[str]:
 def _warm_slice(jobs, done) -> None:
     """Render what is missing of `jobs` into the configured cache; done(hit) after each view.
     The cache's single flight (and Redis lock) keeps a view from being rendered twice at once."""
-    from app.service import build_store
     from app.params import view_params
+    from app.service import build_store
     from engine.render import render_view
     store = build_store(_env_settings(), specs=False)  # presets only
     try:
@@ -455,7 +455,7 @@ def _warm_child(jobs, results) -> None:
         settings = _env_settings()
         configure(settings.log_json, settings.log_level)
         _warm_slice(jobs, lambda hit: results.put(("view", hit)))
-    except Exception as e:  # noqa: BLE001 - the parent reports it and exits 2
+    except Exception as e:
         results.put(("error", str(e) if isinstance(e, EngineError) else f"{type(e).__name__}: {e}"))
     else:
         results.put(("end", None))

@@ -3,7 +3,6 @@ is known by hand, the shared NLCD grid read and windowed, the issue's check (on 
 windows the calibrated generator is at least twice as close to the real class metrics as the
 defaults), and `siat calibrate` as a user runs it."""
 import json
-import math
 import os
 import subprocess
 import sys
@@ -12,8 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from engine.calibrate import (calibrate, load_classes, merge_overrides, read_landcover, tuned_keys,
-                              windows)
+from engine.calibrate import calibrate, load_classes, merge_overrides, read_landcover, tuned_keys, windows
 from engine.errors import InputError, SpecError
 from engine.landmetrics import METRICS, class_metrics, diagonal_bias, min_perimeter
 from engine.landscape import generate
