@@ -298,26 +298,29 @@ def warm(
 @app.command()
 def calibrate(
     landcover: Path = typer.Option(..., "--landcover",
-                                   help="a real land-cover grid: GeoTIFF or ESRI ASCII, projected (cells in m)"),
-    out: Path = typer.Option(..., "--out", help="JSON file to write: {\"controllers\": ..., \"intervals\": ...}"),
+                                   help="a real land-cover grid: GeoTIFF or ESRI ASCII, "
+                                        "projected (cells in m)"),
+    out: Path = typer.Option(..., "--out",
+                             help="JSON file to write: {\"controllers\": ..., \"intervals\": ...}"),
     classes: Path | None = typer.Option(None, "--classes",
-                                           help="class table, JSON or CSV (code,land_use); default NLCD "
-                                                "(engine/data/nlcd_classes.json)"),
+                                        help="class table, JSON or CSV (code,land_use); default NLCD "
+                                             "(engine/data/nlcd_classes.json)"),
     seed: int = typer.Option(0, "--seed", help="seeds the optimiser and the landscapes it generates"),
     n: int = typer.Option(8, "--n", help="landscapes of (2**n+1)^2 cells of 20 m; they must cover a window"),
     window_km: float = typer.Option(5.0, "--window-km", help="window side, km"),
     elevation: str | None = typer.Option(None, "--elevation",
-                                            help="the landscapes' elevation shares, e.g. lowland=0.4,hills=0.6"),
+                                         help="the landscapes' elevation shares, e.g. lowland=0.4,hills=0.6"),
     windows: int | None = typer.Option(None, "--windows", min=1,
-                                          help="tuning windows, spread over the grid's first half (default 4)"),
+                                       help="tuning windows, spread over the grid's first half (default 4)"),
     popsize: int | None = typer.Option(None, "--popsize", min=1,
-                                          help="candidates per generation, times the parameters (default 2)"),
+                                       help="candidates per generation, times the parameters (default 2)"),
     maxiter: int | None = typer.Option(None, "--maxiter", min=0,
-                                          help="generations of differential evolution after the first (default 15)"),
+                                       help="generations of differential evolution after the first "
+                                            "(default 15)"),
     min_patch_ha: float = typer.Option(0.05, "--min-patch-ha",
                                        help="smallest patch_ha tried, ha (default 0.05: two cells)"),
     report: Path | None = typer.Option(None, "--report",
-                                          help="also write the fit as JSON: windows, errors before and after"),
+                                       help="also write the fit as JSON: windows, errors before and after"),
 ):
     """Tune the controllers, intervals and patch sizes to a real land-cover grid: generated
     landscapes with each 5 km window's shares should have its class metrics (patch density,
@@ -340,7 +343,8 @@ def calibrate(
     try:
         result = cal.calibrate(grid, cellsize, seed=seed, n=n, window_m=window_km * 1000.0,
                                elevation=heights, progress=progress,
-                               popsize=popsize or cal.POPSIZE, maxiter=cal.MAXITER if maxiter is None else maxiter,
+                               popsize=popsize or cal.POPSIZE,
+                               maxiter=cal.MAXITER if maxiter is None else maxiter,
                                tune_windows=windows or cal.TUNE_WINDOWS, min_patch_ha=min_patch_ha)
     finally:
         if bar is not None:
@@ -366,7 +370,8 @@ def _elevation(text: str | None) -> dict | None:
         except ValueError:
             eq = ""
         if not eq or key.strip() not in ELEVATION_CLASSES:
-            raise InputError(("--elevation", f"{part!r}: give class=share, classes {', '.join(ELEVATION_CLASSES)}"))
+            raise InputError(("--elevation", f"{part!r}: give class=share, "
+                                             f"classes {', '.join(ELEVATION_CLASSES)}"))
     return out
 
 
@@ -442,7 +447,8 @@ def _warm_slice(jobs, done) -> None:
             params = view_params({**given, "format": "jpeg"})
             key = store.view_key(ident, scenario, params)
             _, hit = store.cache.get_or_create(  # no render timeout: a batch job waits
-                key, lambda: render_view(store.landscape(ident), scenario, params))
+                key, lambda ident=ident, scenario=scenario, params=params:
+                    render_view(store.landscape(ident), scenario, params))
             done(hit)
     finally:
         store.close()

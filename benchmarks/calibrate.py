@@ -41,8 +41,9 @@ def main() -> None:
         return
     with tempfile.TemporaryDirectory() as tmp:
         fit = Path(tmp) / "fit.json"
-        cmd = [sys.executable, "-m", "app.cli", "calibrate", "--landcover", str(grid), "--seed", str(args.seed),
-               "--out", str(Path(tmp) / "controllers.json"), "--report", str(fit), *(QUICK if args.quick else [])]
+        cmd = [sys.executable, "-m", "app.cli", "calibrate", "--landcover", str(grid),
+               "--seed", str(args.seed), "--out", str(Path(tmp) / "controllers.json"),
+               "--report", str(fit), *(QUICK if args.quick else [])]
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t = time.perf_counter()
         r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
@@ -53,9 +54,10 @@ def main() -> None:
         report = json.loads(fit.read_text())
         overrides = json.loads((Path(tmp) / "controllers.json").read_text())
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    print(json.dumps({"name": "calibrate", "budget": "quick" if args.quick else "default", "wall_s": round(wall, 1),
-                      "cpu_s": round(cpu, 1), "budget_s": 600, "candidates": report["evaluations"],
-                      "tuned": report["tuned_land_uses"], "load_avg_1m": round(os.getloadavg()[0], 2)}), flush=True)
+    print(json.dumps({"name": "calibrate", "budget": "quick" if args.quick else "default",
+                      "wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "budget_s": 600,
+                      "candidates": report["evaluations"], "tuned": report["tuned_land_uses"],
+                      "load_avg_1m": round(os.getloadavg()[0], 2)}), flush=True)
     for part in ("held_out", "tuning"):
         d, c = report[part]["default"], report[part]["calibrated"]
         windows = report["windows"]["held_out" if part == "held_out" else "tuning"]
@@ -79,7 +81,8 @@ def bias(path: Path, report: dict, overrides: dict) -> dict:
     for i, w in enumerate(test):
         out["real"].append(diagonal_bias(w.grid, codes))
         for name, o in (("default", {}), ("calibrated", overrides)):
-            out[name].append(diagonal_bias(cal.generated_window(o, w, cellsize, 8, cal.DEFAULT_ELEVATION, 100 + i),
+            out[name].append(diagonal_bias(cal.generated_window(o, w, cellsize, 8, cal.DEFAULT_ELEVATION,
+                                                                100 + i),
                                            codes))
     return {k: round(float(np.median(v)), 3) for k, v in out.items()}
 

@@ -58,14 +58,16 @@ NAMED = {
               _lu(forest=35, arable_land=25, pastures=20, artificial_surfaces=6, shrubs_herbaceous=5,
                   semi_natural_vegetation=4, permanent_crops=3, water_bodies=2)),
     "low_mountains": ({"hills": 0.3, "mountains": 0.7},
-                      _lu(forest=50, pastures=22, arable_land=10, shrubs_herbaceous=6, semi_natural_vegetation=5,
-                          artificial_surfaces=4, water_bodies=1.5, open_spaces=1.5)),
+                      _lu(forest=50, pastures=22, arable_land=10, shrubs_herbaceous=6,
+                          semi_natural_vegetation=5, artificial_surfaces=4, water_bodies=1.5,
+                          open_spaces=1.5)),
     "tiny": ({"hills": 0.5, "mountains": 0.5},
              _lu(forest=60, arable_land=20, pastures=12.5, artificial_surfaces=2, water_bodies=1.5,
                  shrubs_herbaceous=1, semi_natural_vegetation=1, permanent_crops=1, open_spaces=1)),
     "tiny_alpine": ({"mountains": 0.4, "high_mountains": 0.4, "alps": 0.2},
                     _lu(forest=45, open_spaces=25, pastures=24, artificial_surfaces=0.5, water_bodies=0.5,
-                        shrubs_herbaceous=2, semi_natural_vegetation=1.5, arable_land=1, permanent_crops=0.5)),
+                        shrubs_herbaceous=2, semi_natural_vegetation=1.5, arable_land=1,
+                        permanent_crops=0.5)),
 }
 
 
@@ -109,7 +111,8 @@ def measures(lu: np.ndarray, dem: np.ndarray, tree_line: float, cellsize: float 
     town = lu == CODES["artificial_surfaces"]
     out["town_above_tree_line"] = int((town & (dem > tree_line)).sum())
     out["town_steep"] = int((town & (slope > MAX_TOWN_SLOPE)).sum())
-    non_alpine = np.isin(lu, [CODES[k] for k in ("artificial_surfaces", "arable_land", "permanent_crops", "forest")])
+    non_alpine = np.isin(lu, [CODES[k] for k in ("artificial_surfaces", "arable_land", "permanent_crops",
+                                                 "forest")])
     out["non_alpine_above_tree_line"] = int((non_alpine & (dem > tree_line)).sum())
     water = lu == CODES["water_bodies"]
     radius = int(LOW_GROUND_M / cellsize)
@@ -154,9 +157,12 @@ def failures(m: dict) -> dict[str, bool]:
         "town_steep": m["town_steep"] > 0,
         "non_alpine_above_tree_line": m["non_alpine_above_tree_line"] > 0,
         "water_not_low": m["water_above_low_p90_m"] > LOW_GROUND_P90,
-        "shrubs_not_near_agriculture": None if m["shrubs_near_agriculture"] is None else m["shrubs_near_agriculture"] < 0.5,
-        "semi_not_near_forest": None if m["semi_natural_near_forest"] is None else m["semi_natural_near_forest"] < 0.5,
-        "semi_not_steeper": None if m["semi_steeper_than_shrubs"] is None else not m["semi_steeper_than_shrubs"],
+        "shrubs_not_near_agriculture": (None if m["shrubs_near_agriculture"] is None
+                                        else m["shrubs_near_agriculture"] < 0.5),
+        "semi_not_near_forest": (None if m["semi_natural_near_forest"] is None
+                                 else m["semi_natural_near_forest"] < 0.5),
+        "semi_not_steeper": (None if m["semi_steeper_than_shrubs"] is None
+                             else not m["semi_steeper_than_shrubs"]),
         "forest_at_edge": None if m["forest_band_ratio"] is None else m["forest_band_ratio"] > 1.5,
     }
 
@@ -221,8 +227,9 @@ def main() -> None:
             t = time.perf_counter()
             generate(spec)
             samples.append(time.perf_counter() - t)
-        print(json.dumps({"name": f"landscape_{2 ** n + 1}", "median_ms": round(statistics.median(samples) * 1e3, 1),
-                          "runs": runs, "budget_ms": 40.0 if n == 8 else 1000.0}), flush=True)
+        print(json.dumps({"name": f"landscape_{2 ** n + 1}",
+                          "median_ms": round(statistics.median(samples) * 1e3, 1), "runs": runs,
+                          "budget_ms": 40.0 if n == 8 else 1000.0}), flush=True)
 
 
 if __name__ == "__main__":

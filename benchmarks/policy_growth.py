@@ -48,7 +48,8 @@ def random_spec(rng: np.random.Generator, n: int = 8, mode: str | None = None) -
     w[tiny] = rng.uniform(0.5, 2.0, tiny.size)
     base = np.round(w / w.sum() * 1000) / 10
     changed = set(rng.choice(len(KEYS), size=rng.integers(3, 7), replace=False).tolist())
-    changed.add(int(rng.choice([KEYS.index("artificial_surfaces"), KEYS.index("forest"), KEYS.index("arable_land")])))
+    changed.add(int(rng.choice([KEYS.index("artificial_surfaces"), KEYS.index("forest"),
+                                KEYS.index("arable_land")])))
     idx = sorted(changed)
     delta = rng.choice([-1, 1], len(idx)) * rng.uniform(0.2, 1.5, len(idx))
     delta -= delta.mean()  # the policy moves land, it does not make any
@@ -172,7 +173,8 @@ def main() -> None:
         for n in (8, 10):
             wall, cpu = policy_time(n)
             print(json.dumps({"timing": True, "cells": f"{2 ** n + 1}^2", "case": "DE14 CAP209",
-                              "derive_policy_s": round(wall, 4), "derive_policy_cpu_s": round(cpu, 4)}), flush=True)
+                              "derive_policy_s": round(wall, 4), "derive_policy_cpu_s": round(cpu, 4)}),
+              flush=True)
 
 
 if __name__ == "__main__":

@@ -72,7 +72,8 @@ def load_classes(path: str | Path | None = None) -> dict[int, str]:
     """A class table: real class code -> land-use key. JSON ({"classes": {"11": "water_bodies"}}
     or a flat object) or CSV (code,land_use; a header row is skipped). Default: NLCD."""
     if path is None:
-        text, suffix = resources.files("engine").joinpath("data/nlcd_classes.json").read_text("utf-8"), ".json"
+        text, suffix = (resources.files("engine").joinpath("data/nlcd_classes.json").read_text("utf-8"),
+                        ".json")
     else:
         path = Path(path)
         try:
@@ -136,14 +137,16 @@ class Window:
     seed: int = 0
 
 
-def windows(grid: np.ndarray, cellsize: float, window_m: float = WINDOW_M) -> tuple[list[Window], list[Window]]:
+def windows(grid: np.ndarray, cellsize: float,
+            window_m: float = WINDOW_M) -> tuple[list[Window], list[Window]]:
     """The tuning and the held-out windows: the grid's longer axis split in halves, in each
     half windows at a stride of half a window (only those without no-data cells)."""
     size = int(round(window_m / cellsize))
     axis = 0 if grid.shape[0] >= grid.shape[1] else 1
     half = grid.shape[axis] // 2
     if min(half, grid.shape[1 - axis]) < size:
-        raise InputError(("--landcover", f"the grid is {grid.shape[0]} x {grid.shape[1]} cells of {cellsize:g} m: "
+        raise InputError(("--landcover", f"the grid is {grid.shape[0]} x {grid.shape[1]} cells "
+                                         f"of {cellsize:g} m: "
                                          f"it needs two windows of {window_m / 1000:g} km ({size} cells) "
                                          "side by side"))
     parts = []
@@ -211,7 +214,8 @@ def relative_errors(generated: np.ndarray, win: Window) -> np.ndarray:
     return np.where(np.isnan(err), 1.0, err)
 
 
-def window_errors(overrides: dict, wins: list[Window], cellsize: float, n: int, elevation: dict) -> list[np.ndarray]:
+def window_errors(overrides: dict, wins: list[Window], cellsize: float, n: int,
+                  elevation: dict) -> list[np.ndarray]:
     return [relative_errors(class_metrics(generated_window(overrides, w, cellsize, n, elevation, w.seed),
                                           cellsize, CODE_LIST), w) for w in wins]
 
@@ -312,7 +316,8 @@ def calibrate(grid: np.ndarray, cellsize: float, *, seed: int = 0, n: int = 8, w
                           for f, r in e.problems]) from None
     space = Space(tuned_keys(tune), min_patch_ha)
     if not space.keys:
-        raise InputError(("--landcover", "no land use but the largest holds 1 % of the windows: nothing to tune"))
+        raise InputError(("--landcover", "no land use but the largest holds 1 % of the windows: "
+                                         "nothing to tune"))
     total = popsize * len(space.bounds) * (maxiter + 1)
     done = [0]
 
@@ -360,7 +365,8 @@ def merge_overrides(spec, overrides: dict, field: str = "controllers"):
     use and per key (the file's values win). REST and SOAP users put the same two fields into
     the spec they send."""
     if not isinstance(overrides, dict) or set(overrides) - set(OVERRIDE_FIELDS):
-        extra = ", ".join(sorted(set(overrides) - set(OVERRIDE_FIELDS))) if isinstance(overrides, dict) else ""
+        extra = (", ".join(sorted(set(overrides) - set(OVERRIDE_FIELDS)))
+                 if isinstance(overrides, dict) else "")
         raise InputError((field, "a JSON object with only controllers and intervals"
                                  + (f"; not {extra}" if extra else "")))
     data = spec.model_dump(mode="json", exclude_unset=True)  # unset stays unset: defaults hold

@@ -354,7 +354,8 @@ def min_patch_cells(interval: dict, cellsize: float) -> int:
     return max(2, int(np.ceil(ha * 1e4 / cellsize ** 2 - 1e-9)))
 
 
-def eligibility(key: str, ch: Characteristics, interval: dict, tree_line: float, relaxed: set[str]) -> np.ndarray:
+def eligibility(key: str, ch: Characteristics, interval: dict, tree_line: float,
+                relaxed: set[str]) -> np.ndarray:
     """Cells inside the land use's suitability intervals, less those already relaxed, and
     inside the hard rules for towns (below the tree line, up to TOWN_MAX_SLOPE) until the
     step "hard" gives them up."""
@@ -426,7 +427,8 @@ def place(lu: np.ndarray, key: str, count: int, ch: Characteristics, plan, stati
                     n_first = 1
                     quotas = np.full(order.size, left, np.int64)
                 else:
-                    order = block_seeds(lu, static, feasible, block, seed_noise(lu.shape, block, rng), candidates)
+                    order = block_seeds(lu, static, feasible, block, seed_noise(lu.shape, block, rng),
+                                        candidates)
                     n_first = n_plant
                     quotas = patch_quotas(order.size, patch_cells, rng)
             got = grow(lu, np.uint8(code), static, eligible, left, order, n_first, quotas, w_nb,
@@ -528,7 +530,8 @@ def distribute_baseline(counts: dict[str, int], suit: Suitability, centres: np.n
             continue
         if key in DEPENDS:  # the adjacency rule, on what stands now (and the filler's ground to be)
             near = DEPENDS[key]
-            ground = (lu == FREE) & ~above if filler == "forest" else lu == FREE  # forest stops at the tree line
+            # forest stops at the tree line
+            ground = (lu == FREE) & ~above if filler == "forest" else lu == FREE
             suit.measure_near(lu, near, extra=ground if filler in NEAR[near] else None)
         if i == len(order) - 1:  # the filler takes what is left
             if key == "forest":
@@ -591,8 +594,8 @@ def sieve(lu: np.ndarray, mmu: dict[int, int], above: np.ndarray, steep: np.ndar
     cells) into the land use it borders most; that land use gives as many cells back where
     the first one's larger patches border it (their bays first), so every count stays exact.
     Water (placed by engine.water) is never moved; towns never go above the tree line or onto
-    steep cells, nor does forest above it (arable land's tree line may have been relaxed). A land use's largest
-    patch stays, however small. Returns the cells moved."""
+    steep cells, nor does forest above it (arable land's tree line may have been relaxed). A
+    land use's largest patch stays, however small. Returns the cells moved."""
     table = np.zeros(256, np.int64)
     for code, cells in mmu.items():
         table[code] = cells

@@ -137,7 +137,8 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     if base_grid is not None:
         grid_counts = {k: int(np.count_nonzero(base_grid == CODES[k])) for k in KEYS}
         if "baseline" in requested and requested["baseline"] != grid_counts:
-            notes.append("baseline: shares taken from the baseline grid; the spec's baseline shares are ignored")
+            notes.append("baseline: shares taken from the baseline grid; "
+                         "the spec's baseline shares are ignored")
         requested["baseline"] = grid_counts
         plan.sub_weights.setdefault("baseline", {k: {k: 1.0} for k in KEYS})
 
@@ -185,8 +186,10 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     fields = None
     if any(len(w) > 1 for sw in plan.sub_weights.values() for k, w in sw.items() if k != "forest"):
         fields = field_ids(dem.shape, _rng(seed, "subs"))
-    base_sub = _with_roads(distribute_subs(base_lu, plan.sub_weights["baseline"], dem, fields), roads, base_lu)
-    scenarios = {"baseline": Scenario("baseline", base_lu, base_sub, None, requested["baseline"], _counts(base_lu))}
+    base_sub = _with_roads(distribute_subs(base_lu, plan.sub_weights["baseline"], dem, fields),
+                           roads, base_lu)
+    scenarios = {"baseline": Scenario("baseline", base_lu, base_sub, None, requested["baseline"],
+                                      _counts(base_lu))}
     warnings: list[str] = []
 
     # 5. policy cases
@@ -203,11 +206,13 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     derived: dict[int, tuple] = {}  # policies asking the same get the same map: derived once
     for name in plan.policies:
         if base_grid is None:  # shares printed as in the baseline keep their cells
-            requested[name] = hold_printed(spec.scenarios["baseline"], spec.scenarios[name], requested["baseline"],
-                                           requested[name], plan.shares[name], name, notes)
+            requested[name] = hold_printed(spec.scenarios["baseline"], spec.scenarios[name],
+                                           requested["baseline"], requested[name], plan.shares[name],
+                                           name, notes)
         warnings += rule_warnings(name, requested["baseline"], requested[name])
         # seeded by what the policy asks, so two policies asking the same get the same map
-        asked = int.from_bytes(hashlib.sha256(repr(sorted(requested[name].items())).encode()).digest()[:8], "little")
+        asked = int.from_bytes(hashlib.sha256(repr(sorted(requested[name].items())).encode()).digest()[:8],
+                               "little")
         if asked in derived:
             notes.append(f"{name}: asks what {derived[asked][3]} asks: the same map")
         else:
@@ -217,12 +222,15 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
                                            water_order=water_order, cache=cache), name
         lu, changes, transitions = (derived[asked][0].copy(), derived[asked][1].copy(),
                                     {k: dict(v) for k, v in derived[asked][2].items()})
-        subs = _with_roads(distribute_subs(lu, plan.sub_weights[name], dem, fields, keep=scenarios["baseline"].sub),
+        subs = _with_roads(distribute_subs(lu, plan.sub_weights[name], dem, fields,
+                                           keep=scenarios["baseline"].sub),
                            roads, lu)
         scenarios[name] = Scenario(name, lu, subs, changes, requested[name], _counts(lu), transitions)
 
-    xll, yll = (header_in.xllcorner, header_in.yllcorner) if header_in else lower_left(*plan.location, dem.shape, cellsize)
-    ls = Landscape(spec=spec, key=spec_key(spec, external.digest() if (external.dem or external.baseline) else b""),
+    xll, yll = ((header_in.xllcorner, header_in.yllcorner) if header_in
+                else lower_left(*plan.location, dem.shape, cellsize))
+    ls = Landscape(spec=spec,
+                   key=spec_key(spec, external.digest() if (external.dem or external.baseline) else b""),
                    dem=dem, scenarios=scenarios, centres=centres, xll=xll, yll=yll,
                    lat=plan.location[0], lon=plan.location[1], tree_line=spec.tree_line, cellsize=cellsize,
                    water=water, roads=roads)
@@ -272,7 +280,8 @@ def _terrain(plan, external: ExternalGrids, notes: list[str]):
         raise GridError(("dem", "NODATA cells: every cell needs an elevation"))
     if not np.isfinite(values).all() or values.min() < MIN_ELEVATION or values.max() > MAX_ELEVATION:
         raise GridError(("dem", f"elevations must be finite metres between {MIN_ELEVATION:g} and "
-                                f"{MAX_ELEVATION:g}; this grid has {float(values.min()):g} .. {float(values.max()):g}"))
+                                f"{MAX_ELEVATION:g}; this grid has "
+                                f"{float(values.min()):g} .. {float(values.max()):g}"))
     if plan.spec.elevation is not None:
         notes.append("elevation: taken from the DEM grid; the spec's elevation shares are ignored")
     notes.append(f"dem: external grid of {header.nrows} x {header.ncols} cells of {header.cellsize:g} m")
@@ -352,7 +361,8 @@ def build_report(ls: Landscape, plan, notes: list[str], warnings: list[str]) -> 
             "sub_code": ROAD_CODE},
         "scenarios": {
             name: {
-                "requested_shares": plan.shares.get(name) or {k: v / cells for k, v in s.requested_cells.items()},
+                "requested_shares": (plan.shares.get(name)
+                                     or {k: v / cells for k, v in s.requested_cells.items()}),
                 "requested_cells": s.requested_cells,
                 "realized_cells": s.realized_cells,
                 "sub_cells": _sub_counts(s.sub),

@@ -127,11 +127,13 @@ def hold_printed(base_values: dict[str, float], values: dict[str, float], base_c
     held at its baseline cells; the others share the cells left by their shares (largest
     remainder). Without this, normalising rounded shares (a policy summing to 99.9 %) moves
     cells of land uses the policy does not touch. Hectare scenarios have no printed shares."""
-    if any(k not in KEYS for k in (*base_values, *values)) or not all(k in values and k in base_values for k in KEYS):
+    if (any(k not in KEYS for k in (*base_values, *values))
+            or not all(k in values and k in base_values for k in KEYS)):
         return counts
     scale_b = 100.0 if sum(base_values.values()) > 1.5 else 1.0
     scale_p = 100.0 if sum(values.values()) > 1.5 else 1.0
-    held = [k for k in KEYS if math.isclose(base_values[k] / scale_b, values[k] / scale_p, rel_tol=1e-9, abs_tol=1e-12)]
+    held = [k for k in KEYS if math.isclose(base_values[k] / scale_b, values[k] / scale_p,
+                                            rel_tol=1e-9, abs_tol=1e-12)]
     rest = [k for k in KEYS if k not in held]
     left = sum(base_counts.values()) - sum(base_counts[k] for k in held)
     if not held or (sum(shares[k] for k in rest) <= 0 and left > 0):
@@ -188,7 +190,8 @@ def release(own: np.ndarray, key: str, loss: int, static: np.ndarray, plan,
         seeds = block_seeds(work, unsuitable, own, block, seed_noise(work.shape, block, rng), candidates)
         quotas = patch_quotas(seeds.size, patch_cells, rng)
         n_plant = max(1, int(round((loss - placed) / patch_cells)))
-        got = grow(work, _RELEASED, unsuitable, own, loss - placed, seeds, n_plant, quotas, w_nb, 0, candidates)
+        got = grow(work, _RELEASED, unsuitable, own, loss - placed, seeds, n_plant, quotas, w_nb, 0,
+                   candidates)
         placed += got
         if got == 0:
             break
@@ -228,7 +231,6 @@ def derive_policy(base_lu: np.ndarray, counts: dict[str, int], suit, plan, rng: 
     ``keep``: cells that never change (roads); ``water_order``: a callable giving the cells in
     the order new water takes them (``river_order``), called only when water grows; ``cache``:
     a dict kept across the policy cases of one baseline (what depends on the baseline only)."""
-    ch = suit.ch
     base_counts = np.bincount(base_lu.ravel(), minlength=_N).astype(np.int64)
     need = np.zeros(_N, np.int64)  # cells each land use (by code) still has to gain (< 0: lose)
     for k in KEYS:
@@ -317,8 +319,9 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
                                          & ~_hard_limits(key, ch, plan, base_lu))
             allowed[key] = cache["allowed", key] & ~fixed
     none = np.zeros(_N, np.int64)
-    phases = [(True, chains) for _ in range(ROUNDS) for chains in (False, True)] + [(False, False), (False, True), (False, False)]
-    stalled = False  # a chain phase at the patches displaced nothing: the next rounds would not either
+    phases = ([(True, chains) for _ in range(ROUNDS) for chains in (False, True)]
+              + [(False, False), (False, True), (False, False)])
+    stalled = False  # a chain phase at the patches displaced nothing: later rounds would not either
     for touching, chains in phases:
         if not need.any():
             break
@@ -350,8 +353,8 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
             w_nb = float(neighbour_weight(plan.controllers[key]))
             if cand.size or not touching:
                 batch = FRONTIER_FACTOR * int(need[code]) + 256
-                _, extra = _edge_grow(lu, base_lu, np.uint8(code), grow_key, ok, cand, batch, need, room, extra,
-                                      w_nb, CHAIN_PENALTY)
+                _, extra = _edge_grow(lu, base_lu, np.uint8(code), grow_key, ok, cand, batch, need, room,
+                                      extra, w_nb, CHAIN_PENALTY)
             if chains:
                 lim[code] = saved
         if chains and extra == before:
@@ -449,7 +452,8 @@ def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[str]) 
         if need[code] <= 0 or key == "water_bodies" or not (lu == code).any():
             continue
         terrain = _hard_limits(key, ch, plan)
-        for limits, beyond in ((_hard_limits(key, ch, plan, base_lu), None), (terrain, "the reach of the towns"),
+        for limits, beyond in ((_hard_limits(key, ch, plan, base_lu), None),
+                               (terrain, "the reach of the towns"),
                                (np.zeros_like(terrain), "its hard limits (tree line, slope)")):
             if need[code] <= 0:
                 break
@@ -488,7 +492,8 @@ def _release_and_place(lu, base_lu, fixed, need, suit, plan, rng, name, notes, o
         got = place(lu, dst, cells, suit.ch, plan, suit.static(dst), rng, restrict=pool & ~limits,
                     notes=notes, what=f"{name}: ")
         if got < cells:  # the released cells allow no better
-            notes.append(f"{name}: {dst}: {cells - got} cells placed beyond its hard limits (tree line, slope)")
+            notes.append(f"{name}: {dst}: {cells - got} cells placed beyond its hard limits "
+                         "(tree line, slope)")
             got += place(lu, dst, cells - got, suit.ch, plan, suit.static(dst), rng, restrict=pool,
                          notes=notes, what=f"{name}: ")
         need[CODES[src]] += cells

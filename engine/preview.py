@@ -72,7 +72,8 @@ def render_preview(ls: Landscape) -> bytes:
         draw.text((x, MARGIN // 2), label, fill=(0, 0, 0), font=title)
     km = ls.dem.shape[1] * ls.cellsize / 1000
     draw.text((MARGIN, TITLE_H + MARGIN + PANEL + 4),
-              f"{ls.spec.region} {_ascii(ls.spec.name)}   {km:.2f} x {ls.dem.shape[0] * ls.cellsize / 1000:.2f} km, "
+              f"{ls.spec.region} {_ascii(ls.spec.name)}   "
+              f"{km:.2f} x {ls.dem.shape[0] * ls.cellsize / 1000:.2f} km, "
               f"{ls.cellsize:g} m cells, seed {ls.spec.seed}", fill=(60, 60, 60), font=small)
     # legend: every land use, with its baseline share
     x0 = MARGIN + len(names) * (PANEL + MARGIN)

@@ -45,8 +45,9 @@ _DC = np.array([-1, 0, 1, -1, 1, -1, 0, 1], np.int64)
 @dataclass
 class Roads:
     """The network on a grid: ``mask`` its road cells, ``path`` every cell it crosses: bridges
-    over water and tunnels under ground steeper than MAX_SLOPE or above the tree line too, ``order`` the road cells' flat indices, most important
-    link first (what a shrinking artificial share keeps longest)."""
+    over water and tunnels under ground steeper than MAX_SLOPE or above the tree line too,
+    ``order`` the road cells' flat indices, most important link first (what a shrinking
+    artificial share keeps longest)."""
     mask: np.ndarray
     path: np.ndarray
     order: np.ndarray
@@ -309,7 +310,8 @@ def _links_kernel(dist, label, cost, k):
                 i, j = min(la, lb), max(la, lb)
                 if w < best[i, j]:
                     best[i, j] = w
-                    bu[i, j], bv[i, j] = (r * cols + c, rr * cols + cc) if la == i else (rr * cols + cc, r * cols + c)
+                    bu[i, j], bv[i, j] = ((r * cols + c, rr * cols + cc) if la == i
+                                          else (rr * cols + cc, r * cols + c))
     n = 0
     for i in range(k):
         for j in range(k):

@@ -66,21 +66,32 @@ CHARACTERISTICS = ("distance", "slope", "height_difference", "elevation", "site"
 # "farther and steeper".
 _W = dict
 DEFAULT_CONTROLLERS: dict[str, dict[str, float]] = {
-    "water_bodies":            _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, site=1.0, near_agriculture=0.0, near_forest=0.0, neighbours=0.75),
-    "artificial_surfaces":     _W(distance=2.0, slope=1.0, height_difference=1.0, elevation=0.25, site=0.75, near_agriculture=0.0, near_forest=0.0, neighbours=0.75),
-    "open_spaces":             _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, site=1.0, near_agriculture=0.0, near_forest=0.0, neighbours=1.5),
-    "permanent_crops":         _W(distance=1.5, slope=1.0, height_difference=0.5, elevation=0.5, site=1.5, near_agriculture=0.0, near_forest=0.0, neighbours=1.5),
-    "arable_land":             _W(distance=1.5, slope=1.5, height_difference=0.5, elevation=0.5, site=1.5, near_agriculture=0.0, near_forest=0.0, neighbours=1.0),
-    "pastures":                _W(distance=1.25, slope=1.25, height_difference=0.5, elevation=0.5, site=1.5, near_agriculture=0.0, near_forest=0.0, neighbours=1.5),
-    "shrubs_herbaceous":       _W(distance=0.5, slope=0.5, height_difference=0.0, elevation=0.0, site=1.0, near_agriculture=3.0, near_forest=0.0, neighbours=2.0),
-    "semi_natural_vegetation": _W(distance=1.0, slope=1.5, height_difference=0.0, elevation=0.0, site=1.0, near_agriculture=0.0, near_forest=3.0, neighbours=2.0),
-    "forest":                  _W(distance=1.0, slope=1.0, height_difference=0.5, elevation=0.5, site=1.5, near_agriculture=0.0, near_forest=0.0, neighbours=2.0),
+    "water_bodies":            _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, site=1.0,
+                                  near_agriculture=0.0, near_forest=0.0, neighbours=0.75),
+    "artificial_surfaces":     _W(distance=2.0, slope=1.0, height_difference=1.0, elevation=0.25, site=0.75,
+                                  near_agriculture=0.0, near_forest=0.0, neighbours=0.75),
+    "open_spaces":             _W(distance=0.0, slope=0.5, height_difference=0.0, elevation=3.0, site=1.0,
+                                  near_agriculture=0.0, near_forest=0.0, neighbours=1.5),
+    "permanent_crops":         _W(distance=1.5, slope=1.0, height_difference=0.5, elevation=0.5, site=1.5,
+                                  near_agriculture=0.0, near_forest=0.0, neighbours=1.5),
+    "arable_land":             _W(distance=1.5, slope=1.5, height_difference=0.5, elevation=0.5, site=1.5,
+                                  near_agriculture=0.0, near_forest=0.0, neighbours=1.0),
+    "pastures":                _W(distance=1.25, slope=1.25, height_difference=0.5, elevation=0.5, site=1.5,
+                                  near_agriculture=0.0, near_forest=0.0, neighbours=1.5),
+    "shrubs_herbaceous":       _W(distance=0.5, slope=0.5, height_difference=0.0, elevation=0.0, site=1.0,
+                                  near_agriculture=3.0, near_forest=0.0, neighbours=2.0),
+    "semi_natural_vegetation": _W(distance=1.0, slope=1.5, height_difference=0.0, elevation=0.0, site=1.0,
+                                  near_agriculture=0.0, near_forest=3.0, neighbours=2.0),
+    "forest":                  _W(distance=1.0, slope=1.0, height_difference=0.5, elevation=0.5, site=1.5,
+                                  near_agriculture=0.0, near_forest=0.0, neighbours=2.0),
 }
 #: Which end of each characteristic suits a land use: -1 less is better (min -> 1/k), +1 more
 #: is better (reversed). Shrubs, semi-natural vegetation and forest prefer far and steep; near
 #: agriculture and near forest mean less distance is better.
-_LOW = _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, site=+1, near_agriculture=-1, near_forest=-1, neighbours=+1)
-_HIGH = _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, site=+1, near_agriculture=-1, near_forest=-1, neighbours=+1)
+_LOW = _W(distance=-1, slope=-1, height_difference=-1, elevation=-1, site=+1,
+          near_agriculture=-1, near_forest=-1, neighbours=+1)
+_HIGH = _W(distance=+1, slope=+1, height_difference=+1, elevation=+1, site=+1,
+           near_agriculture=-1, near_forest=-1, neighbours=+1)
 DIRECTIONS: dict[str, dict[str, int]] = {
     "water_bodies": _LOW, "artificial_surfaces": _LOW, "open_spaces": _HIGH,
     "permanent_crops": _LOW, "arable_land": _LOW, "pastures": _LOW,
@@ -97,15 +108,24 @@ DIRECTIONS: dict[str, dict[str, int]] = {
 #: patches), 1 ha for artificial surfaces and water (the smallest village or pond a land-cover
 #: map shows), 0.5 ha for the others; a share below it makes one smaller patch.
 DEFAULT_INTERVALS: dict[str, dict[str, Any]] = {
-    "water_bodies":            _W(max_distance=None, max_height_difference=None, max_slope=8.0, min_neighbours=3, patch_ha=60.0, min_patch_ha=1.0),
-    "artificial_surfaces":     _W(max_distance=None, max_height_difference=150.0, max_slope=15.0, min_neighbours=2, patch_ha=40.0, min_patch_ha=1.0, isoline=None),
-    "open_spaces":             _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=3.0, min_patch_ha=0.5),
-    "permanent_crops":         _W(max_distance=None, max_height_difference=None, max_slope=20.0, min_neighbours=2, patch_ha=8.0, min_patch_ha=0.5),
-    "arable_land":             _W(max_distance=None, max_height_difference=None, max_slope=12.0, min_neighbours=2, patch_ha=40.0, min_patch_ha=0.5),
-    "pastures":                _W(max_distance=None, max_height_difference=None, max_slope=25.0, min_neighbours=2, patch_ha=15.0, min_patch_ha=0.5),
-    "shrubs_herbaceous":       _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=4.0, min_patch_ha=0.5),
-    "semi_natural_vegetation": _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=8.0, min_patch_ha=0.5),
-    "forest":                  _W(max_distance=None, max_height_difference=None, max_slope=None, min_neighbours=2, patch_ha=60.0, min_patch_ha=0.5),
+    "water_bodies":            _W(max_distance=None, max_height_difference=None, max_slope=8.0,
+                                  min_neighbours=3, patch_ha=60.0, min_patch_ha=1.0),
+    "artificial_surfaces":     _W(max_distance=None, max_height_difference=150.0, max_slope=15.0,
+                                  min_neighbours=2, patch_ha=40.0, min_patch_ha=1.0, isoline=None),
+    "open_spaces":             _W(max_distance=None, max_height_difference=None, max_slope=None,
+                                  min_neighbours=2, patch_ha=3.0, min_patch_ha=0.5),
+    "permanent_crops":         _W(max_distance=None, max_height_difference=None, max_slope=20.0,
+                                  min_neighbours=2, patch_ha=8.0, min_patch_ha=0.5),
+    "arable_land":             _W(max_distance=None, max_height_difference=None, max_slope=12.0,
+                                  min_neighbours=2, patch_ha=40.0, min_patch_ha=0.5),
+    "pastures":                _W(max_distance=None, max_height_difference=None, max_slope=25.0,
+                                  min_neighbours=2, patch_ha=15.0, min_patch_ha=0.5),
+    "shrubs_herbaceous":       _W(max_distance=None, max_height_difference=None, max_slope=None,
+                                  min_neighbours=2, patch_ha=4.0, min_patch_ha=0.5),
+    "semi_natural_vegetation": _W(max_distance=None, max_height_difference=None, max_slope=None,
+                                  min_neighbours=2, patch_ha=8.0, min_patch_ha=0.5),
+    "forest":                  _W(max_distance=None, max_height_difference=None, max_slope=None,
+                                  min_neighbours=2, patch_ha=60.0, min_patch_ha=0.5),
 }
 #: Rules no relaxation gives up (only a share that nothing else can hold breaks them, and the
 #: report says so): artificial surfaces stay below the tree line and off slopes steeper than
@@ -164,7 +184,8 @@ class Controller(_Model):
     height_difference: float | None = Field(None, ge=0, le=100)
     elevation: float | None = Field(None, ge=0, le=100)
     site: float | None = Field(None, ge=0, le=100)
-    near_agriculture: float | None = Field(None, ge=0, le=100, description="nearness to arable land, permanent crops, pastures")
+    near_agriculture: float | None = Field(None, ge=0, le=100,
+                                           description="nearness to arable land, permanent crops, pastures")
     near_forest: float | None = Field(None, ge=0, le=100, description="nearness to forest")
     neighbours: float | None = Field(None, ge=0, le=100)
 
@@ -176,8 +197,10 @@ class Interval(_Model):
     max_slope: float | None = Field(None, gt=0, le=90, description="degrees")
     min_neighbours: int | None = Field(None, ge=0, le=8, description="range-one neighbours of the same use")
     patch_ha: float | None = Field(None, gt=0, le=100000, description="mean patch size, ha")
-    min_patch_ha: float | None = Field(None, ge=0, le=1000, description="minimum mapping unit: smallest patch, ha")
-    isoline: tuple[float, float] | None = Field(None, description="artificial surfaces: [min, max] m for centres")
+    min_patch_ha: float | None = Field(None, ge=0, le=1000,
+                                       description="minimum mapping unit: smallest patch, ha")
+    isoline: tuple[float, float] | None = Field(None,
+                                                description="artificial surfaces: [min, max] m for centres")
 
     @field_validator("isoline")
     @classmethod
@@ -203,13 +226,15 @@ class LandscapeSpec(_Model):
     scenarios: dict[ScenarioName, dict[str, float]]
     roughness: float = Field(DEFAULT_ROUGHNESS, gt=0, le=4)
     tree_line: float = Field(DEFAULT_TREE_LINE, gt=0, le=9000)
-    centres: int | None = Field(None, ge=1, le=256, description="developing centres; default from the artificial share")
+    centres: int | None = Field(None, ge=1, le=256,
+                                description="developing centres; default from the artificial share")
     controllers: dict[str, Controller] = Field(default_factory=dict)
     intervals: dict[str, Interval] = Field(default_factory=dict)
     policy_mode: Literal["plausible", "minimal"] = Field(
-        DEFAULT_POLICY_MODE, description="how policy cases change the baseline: 'plausible' (growing land uses "
-                                         "extend their own patches, changed cells <= 2x the sum of the decreases) "
-                                         "or 'minimal' (changed cells = the sum of the decreases)")
+        DEFAULT_POLICY_MODE,
+        description="how policy cases change the baseline: 'plausible' (growing land uses "
+                    "extend their own patches, changed cells <= 2x the sum of the decreases) "
+                    "or 'minimal' (changed cells = the sum of the decreases)")
 
     @field_validator("controllers", "intervals")
     @classmethod
@@ -337,7 +362,8 @@ def _scenario_shares(field: str, values: dict[str, float], problems, notes):
         return shares, {k: {k: 1.0} for k in KEYS}
     # Hectares: each value adds to its land use; a land use's own key is its generic part.
     nine = sum(values[k] for k in KEYS if k in values)
-    if all(k in values for k in KEYS) and any(abs(nine - scale) <= scale * SHARE_TOLERANCE for scale in (1.0, 100.0)):
+    if all(k in values for k in KEYS) and any(abs(nine - scale) <= scale * SHARE_TOLERANCE
+                                              for scale in (1.0, 100.0)):
         extra = ", ".join(k for k in values if k in SIAT_SUB_PARENT)
         problems.append((field, f"the nine land uses read as shares (they sum to {nine:g}), but {extra} "
                                 "(sub-land-uses) can only be hectares: give the nine shares alone, or "

@@ -120,7 +120,8 @@ def place_water(dem: np.ndarray, routing: np.ndarray | None, count: int, cellsiz
 def min_patch_cells(cellsize: float) -> int:
     """Water's minimum mapping unit in cells (engine.spec: min_patch_ha, 1 ha by default)."""
     from .spec import DEFAULT_INTERVALS
-    return max(2, int(np.ceil(DEFAULT_INTERVALS["water_bodies"]["min_patch_ha"] * 1e4 / cellsize ** 2 - 1e-9)))
+    return max(2, int(np.ceil(DEFAULT_INTERVALS["water_bodies"]["min_patch_ha"] * 1e4 / cellsize ** 2
+                              - 1e-9)))
 
 
 def whole_rivers(river: np.ndarray, key: np.ndarray, lakes: np.ndarray, min_cells: int) -> np.ndarray:

@@ -217,22 +217,27 @@ def test_siat_calibrate_writes_a_file_that_merges_into_a_spec(tmp_path):
              "--out", str(out))
     assert g.returncode == 0, g.stderr
     report = json.loads((out / "report.json").read_text())
-    assert report["scenarios"]["baseline"]["realized_cells"] == report["scenarios"]["baseline"]["requested_cells"]
+    assert (report["scenarios"]["baseline"]["realized_cells"]
+            == report["scenarios"]["baseline"]["requested_cells"])
     # REST and SOAP users put the same two fields into the spec they send
     spec = preset_spec("DE14", n=7).model_dump(mode="json", exclude_unset=True)
     sent = parse_spec({**spec, **data})
     assert sent.intervals == merge_overrides(preset_spec("DE14", n=7), data).intervals
     assert report["id"] == generate(sent).key
-    assert not np.array_equal(generate(sent).baseline.landuse, generate(preset_spec("DE14", n=7)).baseline.landuse)
+    assert not np.array_equal(generate(sent).baseline.landuse,
+                              generate(preset_spec("DE14", n=7)).baseline.landuse)
 
 
 def test_siat_calibrate_refuses_bad_input(tmp_path):
     r = siat("calibrate", "--landcover", str(tmp_path / "none.tif"), "--out", str(tmp_path / "c.json"))
     assert r.returncode == 2 and "--landcover" in r.stderr
-    r = siat("calibrate", "--landcover", str(NLCD), "--elevation", "plains=1", "--out", str(tmp_path / "c.json"))
+    r = siat("calibrate", "--landcover", str(NLCD), "--elevation", "plains=1",
+             "--out", str(tmp_path / "c.json"))
     assert r.returncode == 2 and "--elevation" in r.stderr
-    r = siat("calibrate", "--landcover", str(NLCD), "--elevation", "lowland=0.3", "--out", str(tmp_path / "c.json"))
+    r = siat("calibrate", "--landcover", str(NLCD), "--elevation", "lowland=0.3",
+             "--out", str(tmp_path / "c.json"))
     assert r.returncode == 2 and "--elevation" in r.stderr and "sum" in r.stderr
-    r = siat("calibrate", "--landcover", str(NLCD), "--min-patch-ha", "0.01", "--out", str(tmp_path / "c.json"))
+    r = siat("calibrate", "--landcover", str(NLCD), "--min-patch-ha", "0.01",
+             "--out", str(tmp_path / "c.json"))
     assert r.returncode == 2 and "--min-patch-ha" in r.stderr
     assert not (tmp_path / "c.json").exists()

@@ -180,7 +180,8 @@ def test_roads_never_change():
     keep = town & (np.arange(base.size).reshape(base.shape) % 3 == 0)  # a third of the town: "roads"
     counts = ls.scenarios["P"].requested_cells
     for mode in ("plausible", "minimal"):
-        lu, _, _ = derive_policy(base, counts, suit, plan, np.random.default_rng(1), "P", [], mode=mode, keep=keep)
+        lu, _, _ = derive_policy(base, counts, suit, plan, np.random.default_rng(1), "P", [], mode=mode,
+                                 keep=keep)
         assert (lu[keep] == base[keep]).all()
         assert {k: int((lu == CODES[k]).sum()) for k in KEYS} == counts
         lost = town & (lu != base)

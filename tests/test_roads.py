@@ -15,18 +15,20 @@ from engine.suitability import slope_degrees
 
 SHARES = dict(artificial_surfaces=0.06, arable_land=0.35, permanent_crops=0.02, pastures=0.2, forest=0.25,
               shrubs_herbaceous=0.04, semi_natural_vegetation=0.03, open_spaces=0.02, water_bodies=0.03)
-ALPINE = dict(forest=0.37, open_spaces=0.30, pastures=0.20, shrubs_herbaceous=0.05, semi_natural_vegetation=0.03,
-              artificial_surfaces=0.025, arable_land=0.01, water_bodies=0.01, permanent_crops=0.005)
+ALPINE = dict(forest=0.37, open_spaces=0.30, pastures=0.20, shrubs_herbaceous=0.05,
+              semi_natural_vegetation=0.03, artificial_surfaces=0.025, arable_land=0.01, water_bodies=0.01,
+              permanent_crops=0.005)
 TINY = {**SHARES, "artificial_surfaces": 0.005, "arable_land": 0.405}
 INVENTED = {
     "lowland": ({"lowland": 1.0}, SHARES, 3),
     "hills": ({"lowland": 0.3, "hills": 0.7}, SHARES, 4),
     "mountains": ({"hills": 0.4, "mountains": 0.6}, SHARES, 5),
     "alpine": ({"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3}, ALPINE, 6),
-    "alpine_villages": ({"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3}, {**ALPINE, "artificial_surfaces": 0.06,
-                                                                               "open_spaces": 0.265}, 3),
+    "alpine_villages": ({"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3},
+                        {**ALPINE, "artificial_surfaces": 0.06, "open_spaces": 0.265}, 3),
     "tiny": ({"lowland": 0.5, "hills": 0.5}, TINY, 7),
-    "many_towns": ({"lowland": 0.6, "hills": 0.4}, {**SHARES, "artificial_surfaces": 0.15, "arable_land": 0.26}, 8),
+    "many_towns": ({"lowland": 0.6, "hills": 0.4},
+                   {**SHARES, "artificial_surfaces": 0.15, "arable_land": 0.26}, 8),
 }
 CASES = list(PRESETS) + list(INVENTED)
 
@@ -56,7 +58,8 @@ def test_roads_join_every_centre_inside_the_artificial_share(name):
     base, roads = ls.baseline, ls.roads
     road = base.sub == ROAD_CODE
     if not road.any():  # a lone mountain town whose way out would climb > 25 deg or the tree line
-        assert len(ls.centres) == 1 and any("link to the edge of the tile left out" in n for n in ls.report["notes"])
+        assert len(ls.centres) == 1 and any("link to the edge of the tile left out" in n
+                                            for n in ls.report["notes"])
         return
     assert SUB_BY_CODE[ROAD_CODE].key == "road_network"
     assert (base.landuse[road] == CODES["artificial_surfaces"]).all(), "roads are artificial surfaces"

@@ -30,7 +30,8 @@ def test_issue_example_parses_and_resolves():
     plan = Plan(parse_spec(spec()))
     assert abs(sum(plan.shares["baseline"].values()) - 1) < 1e-12
     assert plan.spec.n == 8 and plan.spec.seed == 7
-    assert sum(plan.controllers["forest"].values()) == pytest.approx(8)  # Definition 4: sum = k (eight characteristics)
+    # Definition 4: sum = k (eight characteristics)
+    assert sum(plan.controllers["forest"].values()) == pytest.approx(8)
 
 
 def test_percentages_are_fractions_times_100():

@@ -132,7 +132,8 @@ def road_cells(drawn: np.ndarray, roads: np.ndarray) -> tuple[np.ndarray, np.nda
         links |= joined.astype(np.uint8) << i
     # a road's end on the edge of the landscape leaves it
     rows_n, cols_n = drawn.shape
-    end = np.bitwise_count(links) == 1 if hasattr(np, "bitwise_count") else np.unpackbits(links[:, None], axis=1).sum(1) == 1
+    end = (np.bitwise_count(links) == 1 if hasattr(np, "bitwise_count")
+           else np.unpackbits(links[:, None], axis=1).sum(1) == 1)
     for i, out in ((2, r == 1), (6, r == rows_n), (4, c == 1), (0, c == cols_n)):
         links |= ((end & out).astype(np.uint8) << i)
     verge = np.where(votes.max(axis=1) > 0, np.argmax(votes, axis=1), CODES["pastures"]).astype(np.uint8)

@@ -80,5 +80,6 @@ def render(stage: Stage, view: View) -> np.ndarray:
         stage.sky_vao(post).render(moderngl.TRIANGLES, vertices=3)
         ctx.scissor = None
         ctx.disable(moderngl.BLEND)
-    fbo = antialias(stage, frame, frame["colour"], frame["post"], plan.bounds) if view.antialias else frame["post"]
+    fbo = (antialias(stage, frame, frame["colour"], frame["post"], plan.bounds) if view.antialias
+           else frame["post"])
     return read_rgba(fbo, view.width, view.height)

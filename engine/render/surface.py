@@ -164,6 +164,6 @@ def sun_shadows(data, sun: np.ndarray) -> np.ndarray:
     for code, metres in CANOPY_M.items():
         canopy[code] = metres
     rise = data.cellsize * float(sun[2]) / along      # metres the ray climbs per step
-    lit = _shadow_kernel(data.heights, np.where(data.roads, np.float32(0), canopy[data.landuse]), float(sun[0]) / along, float(sun[1]) / along,
-                         rise, SHADOW_REACH_CELLS)
+    lit = _shadow_kernel(data.heights, np.where(data.roads, np.float32(0), canopy[data.landuse]),
+                         float(sun[0]) / along, float(sun[1]) / along, rise, SHADOW_REACH_CELLS)
     return lit * np.uint8(255)

@@ -23,7 +23,8 @@ SHARES = dict(artificial_surfaces=0.06, arable_land=0.35, permanent_crops=0.02, 
 
 @functools.cache
 def lowland():
-    return generate(parse_spec({"region": "ROADS", "n": 8, "seed": 3, "elevation": {"lowland": 0.6, "hills": 0.4},
+    return generate(parse_spec({"region": "ROADS", "n": 8, "seed": 3,
+                                "elevation": {"lowland": 0.6, "hills": 0.4},
                                 "scenarios": {"baseline": SHARES}}))
 
 
@@ -55,7 +56,8 @@ def open_road_cell(ls) -> tuple[int, int]:
         if not (4 <= r < rows - 4 and 4 <= c < cols - 4):
             continue
         win, rwin = lu[r - 3:r + 4, c - 3:c + 4], road[r - 3:r + 4, c - 3:c + 4]
-        if (win[~rwin] == CODES["artificial_surfaces"]).any() or np.isin(win, (CODES["water_bodies"], CODES["forest"])).any():
+        if ((win[~rwin] == CODES["artificial_surfaces"]).any()
+                or np.isin(win, (CODES["water_bodies"], CODES["forest"])).any()):
             continue
         d = (r - rows / 2) ** 2 + (c - cols / 2) ** 2
         if best is None or d < best[0]:
@@ -67,8 +69,9 @@ def open_road_cell(ls) -> tuple[int, int]:
 def view_of(ls, cell, style):
     r, c = cell
     x, y = (c + 0.5) * ls.cellsize, (ls.dem.shape[0] - r - 0.5) * ls.cellsize
-    return decode(render_view(ls, "baseline", ViewParams(style=style, poi={"x": x, "y": y}, pitch=90, distance=150,
-                                                         width=256, height=192, format="png")))
+    return decode(render_view(ls, "baseline", ViewParams(style=style, poi={"x": x, "y": y}, pitch=90,
+                                                         distance=150, width=256, height=192,
+                                                         format="png")))
 
 
 @pytest.mark.parametrize("style", ("realistic", "schematic"))
