@@ -44,7 +44,7 @@ from .errors import InputError, SpecError
 from .landmetrics import METRICS, class_metrics
 from .landscape import generate
 from .landuse import CODES, KEYS
-from .spec import CELLSIZE, DEFAULT_CONTROLLERS, DEFAULT_INTERVALS, parse_spec, resolve
+from .spec import CELLSIZE, DEFAULT_CONTROLLERS, DEFAULT_INTERVALS, Plan, parse_spec
 
 MIN_SHARE = 0.01          # a class's metrics count where it holds 1 % of the window or more
 ERROR_CAP = 2.0           # relative errors beyond 200 % count as 200 % in the objective
@@ -305,8 +305,8 @@ def calibrate(grid: np.ndarray, cellsize: float, *, seed: int = 0, n: int = 8, w
         for w, s in zip(wins, np.random.SeedSequence([seed, stream]).generate_state(len(wins), np.uint64)):
             w.seed = int(s >> np.uint64(1))
     try:  # a bad --elevation now, not in the first candidate
-        resolve(parse_spec({"region": "CALIBRATE", "n": n, "elevation": elevation,
-                            "scenarios": {"baseline": tune[0].shares}}))
+        Plan(parse_spec({"region": "CALIBRATE", "n": n, "elevation": elevation,
+                         "scenarios": {"baseline": tune[0].shares}}))
     except SpecError as e:
         raise InputError([(f"--elevation ({f})" if f.startswith("elevation") else f, r)
                           for f, r in e.problems]) from None

@@ -28,6 +28,7 @@ from numba import njit
 from scipy.ndimage import distance_transform_edt, label
 
 from .landuse import CODES, KEYS, SUB_BY_KEY
+from .notes import Note
 from .spec import BELOW_TREE_LINE, TOWN_MAX_SLOPE
 from .suitability import NEAR, Characteristics, Suitability, neighbour_weight
 
@@ -374,7 +375,7 @@ def eligibility(key: str, ch: Characteristics, interval: dict, tree_line: float,
 
 def place(lu: np.ndarray, key: str, count: int, ch: Characteristics, plan, static: np.ndarray,
           rng: np.random.Generator, *, seeds: np.ndarray | None = None,
-          restrict: np.ndarray | None = None, notes: list[str], what: str = "") -> int:
+          restrict: np.ndarray | None = None, notes: list[Note], what: str = "") -> int:
     """Grow ``count`` cells of land use ``key`` on the free cells of ``lu``, relaxing its
     intervals in RELAXATION_ORDER when they leave too few cells.
 
@@ -401,8 +402,8 @@ def place(lu: np.ndarray, key: str, count: int, ch: Characteristics, plan, stati
             if step != "all" and not _applies(step, key, interval):
                 continue
             relaxed.add(step)
-            notes.append(f"{what}{key}: {count - placed} of {count} cells did not fit its intervals; "
-                         f"relaxed {_describe(step, interval, plan)}")
+            notes.append(Note("relaxation", f"{what}{key}: {count - placed} of {count} cells did not fit "
+                                            f"its intervals; relaxed {_describe(step, interval, plan)}"))
         eligible = eligibility(key, ch, interval, plan.spec.tree_line, relaxed)
         if restrict is not None:
             eligible &= restrict
@@ -506,7 +507,7 @@ def _describe(step: str, interval: dict, plan) -> str:
 
 
 def distribute_baseline(counts: dict[str, int], suit: Suitability, centres: np.ndarray, plan,
-                        rng: np.random.Generator, notes: list[str],
+                        rng: np.random.Generator, notes: list[Note],
                         water: np.ndarray | None = None) -> np.ndarray:
     """The baseline land-use map (uint8 codes) holding exactly ``counts`` cells per land use.
     ``water``: the water cells already placed (engine.water: rivers and lakes), first; nothing
@@ -534,8 +535,8 @@ def distribute_baseline(counts: dict[str, int], suit: Suitability, centres: np.n
             if key == "forest":
                 left = _clear_above_tree_line(lu, above, suit)
                 if left:
-                    notes.append(f"forest: {left} cells above the tree line ({tree_line:g} m): "
-                                 "no other land use was left to take them")
+                    notes.append(Note("relaxation", f"forest: {left} cells above the tree line "
+                                                    f"({tree_line:g} m): no other land use was left to take them"))
             lu[lu == FREE] = CODES[key]
             continue
         static = suit.static(key)

@@ -18,9 +18,10 @@ from .distribute import distribute_baseline, distribute_subs, field_ids, largest
 from .errors import GridError
 from .grids import Header, lower_left
 from .landuse import CODES, KEYS, LAND_USES, ROAD_CODE, SUB_BY_CODE, SUB_LAND_USES
+from .notes import Note, texts
 from .policy import derive_policy, hold_printed, river_order, rule_warnings
 from .roads import Roads, lay_roads, road_network
-from .spec import CELLSIZE, DIRECTIONS, ELEVATION_CLASSES, LandscapeSpec, resolve, spec_key
+from .spec import CELLSIZE, DIRECTIONS, ELEVATION_CLASSES, LandscapeSpec, Plan, spec_key
 from .suitability import Suitability, characteristics, default_centre_count, developing_centres, slope_degrees
 from .terrain import artificial_dem, class_shares, network_step
 from .water import Water, place_water
@@ -119,16 +120,16 @@ def _rng(seed: int, stage: str, index: int = 0) -> np.random.Generator:
 def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Landscape:
     """The landscape of ``spec``: DEM, baseline, every policy case, and the report."""
     external = external or ExternalGrids()
-    plan = resolve(spec, external_dem=external.dem is not None,
-                   external_baseline=external.baseline is not None)
-    notes = list(plan.notes)
+    given = external.dem or external.baseline  # a grid brings its own cell size
+    plan = Plan(spec, external_dem=external.dem is not None, external_baseline=external.baseline is not None,
+                cellsize=given[1].cellsize if given else CELLSIZE)
+    notes: list[Note] = list(plan.notes)
     seed = spec.seed
 
     # 1. terrain
     dem, header_in, terrain = _terrain(plan, external, notes)
     rows, cols = dem.shape
-    cellsize = header_in.cellsize if header_in else CELLSIZE
-    plan.cellsize = cellsize
+    cellsize = plan.cellsize
     cells = rows * cols
 
     # 2. cell counts per scenario, by largest remainder
@@ -137,9 +138,9 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
     if base_grid is not None:
         grid_counts = {k: int(np.count_nonzero(base_grid == CODES[k])) for k in KEYS}
         if "baseline" in requested and requested["baseline"] != grid_counts:
-            notes.append("baseline: shares taken from the baseline grid; the spec's baseline shares are ignored")
+            notes.append(Note("relaxation", "baseline: shares taken from the baseline grid; the spec's "
+                                            "baseline shares are ignored"))
         requested["baseline"] = grid_counts
-        plan.sub_weights.setdefault("baseline", {k: {k: 1.0} for k in KEYS})
 
     # 2b. water first, where water collects (the DEM is levelled under lakes)
     water = None
@@ -147,8 +148,6 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
         routing = terrain.routing if terrain else None
         water = place_water(dem, routing, requested["baseline"]["water_bodies"], cellsize)
         notes += water.notes
-        if terrain is not None:  # the network as it stands in the DEM, lakes levelled
-            plan.network = dem[::plan.network_step, ::plan.network_step].copy()
 
     # 3. developing centres and cell characteristics
     slope = slope_degrees(dem, cellsize)
@@ -209,7 +208,7 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
         # seeded by what the policy asks, so two policies asking the same get the same map
         asked = int.from_bytes(hashlib.sha256(repr(sorted(requested[name].items())).encode()).digest()[:8], "little")
         if asked in derived:
-            notes.append(f"{name}: asks what {derived[asked][3]} asks: the same map")
+            notes.append(Note("note", f"{name}: asks what {derived[asked][3]} asks: the same map"))
         else:
             derived[asked] = *derive_policy(base_lu, requested[name], suit, plan, _rng(seed, "policy", asked),
                                            name, notes, mode=spec.policy_mode,
@@ -226,7 +225,7 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
                    dem=dem, scenarios=scenarios, centres=centres, xll=xll, yll=yll,
                    lat=plan.location[0], lon=plan.location[1], tree_line=spec.tree_line, cellsize=cellsize,
                    water=water, roads=roads)
-    ls.report = build_report(ls, plan, notes, warnings)
+    ls.report = build_report(ls, plan, notes, warnings, terrain)
     ls.report["terrain"] = terrain_report(ls.dem, cellsize, water, terrain, plan.elevation or None)
     return ls
 
@@ -253,7 +252,7 @@ def _with_roads(sub: np.ndarray, roads: Roads | None, lu: np.ndarray) -> np.ndar
     return sub
 
 
-def _terrain(plan, external: ExternalGrids, notes: list[str]):
+def _terrain(plan, external: ExternalGrids, notes: list[Note]):
     if external.dem is None:
         n, header = plan.spec.n, None
         if external.baseline is not None:  # generate the DEM to fit the land-use grid
@@ -261,11 +260,9 @@ def _terrain(plan, external: ExternalGrids, notes: list[str]):
             _check_codes(values)
             n = _grid_n(values.shape)
             if n != plan.spec.n:
-                notes.append(f"n: {n}, from the {values.shape[0]} x {values.shape[1]} baseline grid")
+                notes.append(Note("note", f"n: {n}, from the {values.shape[0]} x {values.shape[1]} baseline grid"))
         terrain = artificial_dem(plan.elevation, n, plan.spec.roughness, _rng(plan.spec.seed, "terrain"))
         notes += terrain.notes
-        plan.network = terrain.network
-        plan.network_step = network_step(n)
         return terrain.dem, header, terrain
     values, header = external.dem
     if np.isnan(values).any():
@@ -274,8 +271,10 @@ def _terrain(plan, external: ExternalGrids, notes: list[str]):
         raise GridError(("dem", f"elevations must be finite metres between {MIN_ELEVATION:g} and "
                                 f"{MAX_ELEVATION:g}; this grid has {float(values.min()):g} .. {float(values.max()):g}"))
     if plan.spec.elevation is not None:
-        notes.append("elevation: taken from the DEM grid; the spec's elevation shares are ignored")
-    notes.append(f"dem: external grid of {header.nrows} x {header.ncols} cells of {header.cellsize:g} m")
+        notes.append(Note("relaxation", "elevation: taken from the DEM grid; the spec's elevation shares "
+                                        "are ignored"))
+    notes.append(Note("note", f"dem: external grid of {header.nrows} x {header.ncols} cells of "
+                              f"{header.cellsize:g} m"))
     return values.astype(np.float32), header, None
 
 
@@ -322,9 +321,11 @@ def code_counts(lu):
     return out
 
 
-def build_report(ls: Landscape, plan, notes: list[str], warnings: list[str]) -> dict:
+def build_report(ls: Landscape, plan, notes: list[Note], warnings: list[str], terrain=None) -> dict:
     """report.json: what was asked, what was made, and every compromise on the way."""
     spec = ls.spec
+    step = None if terrain is None else network_step(_n_of(ls.dem.shape))
+    network = None if step is None else ls.dem[::step, ::step]  # as it stands, lakes levelled
     cells = ls.dem.size
     return {
         "generator": "3DLG", "version": __version__, "id": ls.key,
@@ -343,8 +344,8 @@ def build_report(ls: Landscape, plan, notes: list[str], warnings: list[str]) -> 
             "realized": class_shares(ls.dem),
             "min": float(ls.dem.min()), "max": float(ls.dem.max()),
             # the 9 x 9 spatial network as it stands in the DEM (cells every network_step)
-            "network": None if plan.network is None else np.round(plan.network.astype(float), 2).tolist(),
-            "network_step": plan.network_step,
+            "network": None if network is None else np.round(network.astype(float), 2).tolist(),
+            "network_step": step,
         },
         "centres": [{"row": int(r), "col": int(c), "z": float(ls.dem[r, c])} for r, c in ls.centres],
         "roads": None if ls.roads is None else {
@@ -361,9 +362,9 @@ def build_report(ls: Landscape, plan, notes: list[str], warnings: list[str]) -> 
             }
             for name, s in ls.scenarios.items()
         },
-        "normalisations": [n for n in notes if "normalised" in n or "mapped onto" in n],
-        "relaxations": [n for n in notes if "relaxed" in n or "ignored" in n or "above the tree line" in n],
-        "notes": [n for n in notes if not ("normalised" in n or "mapped onto" in n)],
+        "normalisations": texts(notes, "normalisation"),
+        "relaxations": texts(notes, "relaxation"),
+        "notes": texts(notes, "relaxation", "note"),
         "warnings": warnings,
     }
 

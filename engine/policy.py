@@ -50,6 +50,7 @@ from .distribute import (
     seed_noise,
 )
 from .landuse import CODES, KEYS
+from .notes import Note
 from .suitability import neighbour_weight
 from .water import CHANNEL_KM2, HEAD_FRACTION, MAX_HALF_WIDTH, river_keys
 
@@ -122,7 +123,7 @@ def rule_warnings(name: str, base: dict[str, int], policy: dict[str, int]) -> li
 
 def hold_printed(base_values: dict[str, float], values: dict[str, float], base_counts: dict[str, int],
                  counts: dict[str, int], shares: dict[str, float], name: str,
-                 notes: list[str]) -> dict[str, int]:
+                 notes: list[Note]) -> dict[str, int]:
     """The policy's cell counts with every land use whose share is printed as in the baseline
     held at its baseline cells; the others share the cells left by their shares (largest
     remainder). Without this, normalising rounded shares (a policy summing to 99.9 %) moves
@@ -140,8 +141,9 @@ def hold_printed(base_values: dict[str, float], values: dict[str, float], base_c
     out.update(largest_remainder({k: shares[k] for k in rest}, left) if rest else {})
     out = {k: out[k] for k in KEYS}
     if out != counts:
-        notes.append(f"{name}: {', '.join(held)} printed as in the baseline, so kept cell for cell; "
-                     f"the other land uses share the {left} cells left (not the normalised shares)")
+        notes.append(Note("normalisation", f"{name}: {', '.join(held)} printed as in the baseline, so kept "
+                                           f"cell for cell; the other land uses share the {left} cells left "
+                                           "(not the normalised shares)"))
     return out
 
 
@@ -221,7 +223,7 @@ def river_order(dem: np.ndarray, routing: np.ndarray | None, cellsize: float, sl
 
 
 def derive_policy(base_lu: np.ndarray, counts: dict[str, int], suit, plan, rng: np.random.Generator,
-                  name: str, notes: list[str], *, mode: str = "plausible", keep: np.ndarray | None = None,
+                  name: str, notes: list[Note], *, mode: str = "plausible", keep: np.ndarray | None = None,
                   water_order=None, cache: dict | None = None):
     """(policy land-use map, changes grid, transitions {from: {to: cells}}).
 
@@ -439,7 +441,7 @@ def _rings(lu, code):
     return d
 
 
-def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[str]) -> None:
+def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[Note]) -> None:
     """What edge growth could not take: the unchanged cells of decreasing land uses nearest to
     each growing land use's patches, the most suitable first at equal distance; beyond the
     hard limits (tree line, slope) only where the decreasing land uses hold nothing else."""
@@ -457,8 +459,8 @@ def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[str]) 
             if cand.size == 0:
                 continue
             if beyond and key in ("artificial_surfaces", "forest"):
-                notes.append(f"{name}: {key}: {int(need[code])} cells beyond {beyond}: the land uses that "
-                             "decrease hold no other cells")
+                notes.append(Note("note", f"{name}: {key}: {int(need[code])} cells beyond {beyond}: the "
+                                          "land uses that decrease hold no other cells"))
             dist = distance_transform_edt(lu != code).ravel()[cand]
             order = cand[np.lexsort((-suit.static(key).ravel()[cand], np.round(dist)))]
             _take_ranked(lu, base_lu, fixed, order, np.uint8(code), need, np.zeros(_N, np.int64), 0)
@@ -488,7 +490,8 @@ def _release_and_place(lu, base_lu, fixed, need, suit, plan, rng, name, notes, o
         got = place(lu, dst, cells, suit.ch, plan, suit.static(dst), rng, restrict=pool & ~limits,
                     notes=notes, what=f"{name}: ")
         if got < cells:  # the released cells allow no better
-            notes.append(f"{name}: {dst}: {cells - got} cells placed beyond its hard limits (tree line, slope)")
+            notes.append(Note("relaxation", f"{name}: {dst}: {cells - got} cells placed beyond its hard "
+                                            "limits (tree line, slope)"))
             got += place(lu, dst, cells - got, suit.ch, plan, suit.static(dst), rng, restrict=pool,
                          notes=notes, what=f"{name}: ")
         need[CODES[src]] += cells

@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from .notes import Note
+
 #: Cost of a cell: 1 + (slope / SLOPE_SCALE) ** 3; beyond MAX_SLOPE the STEEP penalty.
 SLOPE_SCALE = 5.0
 MAX_SLOPE = 25.0
@@ -53,7 +55,7 @@ class Roads:
     anchors: np.ndarray          # (k, 2) the cells the network joins: each centre's town
     links: int = 0
     dropped: int = 0
-    notes: list[str] = field(default_factory=list)
+    notes: list[Note] = field(default_factory=list)
 
 
 @njit(cache=True)
@@ -144,12 +146,12 @@ def road_network(dem: np.ndarray, slope: np.ndarray, centres: np.ndarray, water:
             kept += 1
         else:
             dropped += 1
-    notes = []
+    notes: list[Note] = []
     for u in exits:
         cells = _draw(_trace(pred, u)[::-1], ccols, step, rows, cols, centres, to_edge=True)
         if forbidden.ravel()[cells].mean() > EXIT_TUNNEL:  # not worth a long tunnel
-            notes.append("roads: a link to the edge of the tile left out: it would cross ground "
-                         f"steeper than {MAX_SLOPE:g} deg or above the tree line")
+            notes.append(Note("note", "roads: a link to the edge of the tile left out: it would cross "
+                                      f"ground steeper than {MAX_SLOPE:g} deg or above the tree line"))
             continue
         wanted += 1
         if add(cells):
@@ -157,8 +159,9 @@ def road_network(dem: np.ndarray, slope: np.ndarray, centres: np.ndarray, water:
         else:
             dropped += 1
     if dropped:
-        notes.append(f"roads: {dropped} of {wanted} links left out, to keep the network within "
-                     f"{MAX_SHARE:.0%} of the artificial surfaces ({cap} cells); the shortest kept")
+        notes.append(Note("note", f"roads: {dropped} of {wanted} links left out, to keep the network "
+                                  f"within {MAX_SHARE:.0%} of the artificial surfaces ({cap} cells); "
+                                  "the shortest kept"))
     order_cells = np.concatenate(order) if order else np.zeros(0, np.int64)
     return Roads(mask, path, order_cells, centres, kept, dropped, notes)
 
@@ -410,7 +413,7 @@ def lay_roads(lu: np.ndarray, road: np.ndarray, preference: np.ndarray, artifici
     touches X, at a town's edge, lowest ``preference`` first (the town's least suitable cells).
     Where no town touches X, the town cell goes to a neighbour Y and a cell of Y beside X to X."""
     lu = lu.copy()
-    notes: list[str] = []
+    notes: list[Note] = []
     need = np.bincount(lu[road & (lu != artificial)], minlength=256)
     lu[road] = artificial
     free = (lu == artificial) & ~road
@@ -444,7 +447,7 @@ def lay_roads(lu: np.ndarray, road: np.ndarray, preference: np.ndarray, artifici
         if need[x] > 0:  # nowhere near: any town cell
             got = take(np.flatnonzero(free), need[x])
             flat[got], free_flat[got] = x, False
-            notes.append(f"roads: {got.size} cells of code {x} paid back away from its patches")
+            notes.append(Note("note", f"roads: {got.size} cells of code {x} paid back away from its patches"))
             need[x] -= got.size
     return lu, notes
 

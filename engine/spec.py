@@ -31,6 +31,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from . import __version__
 from .errors import SpecError, TooLarge
 from .landuse import KEYS, SIAT_SUB_PARENT
+from .notes import Note
 
 # --- Elevation classes ----------------------------------------------------------------------
 #: Metre ranges of the report's five elevation classes. The report gives none; these are the
@@ -256,16 +257,19 @@ class LandscapeSpec(_Model):
 
 
 class Plan:
-    """A validated spec resolved into what the generator works with.
+    """A validated spec resolved into what the generator works with; frozen once made (the
+    generator returns what it finds, it writes nothing back here).
 
     shares:      scenario -> land use -> fraction (sums to 1)
     sub_weights: scenario -> land use -> sub-land-use key -> fraction of that land use
-    notes:       normalisations and other things the report must say
+    cellsize:    metres (CELLSIZE, or an external grid's)
+    notes:       normalisations the report must say (engine.notes.Note)
     """
 
-    def __init__(self, spec: LandscapeSpec, *, external_dem: bool = False, external_baseline: bool = False):
+    def __init__(self, spec: LandscapeSpec, *, external_dem: bool = False, external_baseline: bool = False,
+                 cellsize: float = CELLSIZE):
         self.spec = spec
-        self.notes: list[str] = []
+        self.notes: list[Note] = []
         problems: list[tuple[str, str]] = []
         if spec.elevation is None and not external_dem:
             problems.append(("elevation", "required unless a DEM grid is given"))
@@ -283,12 +287,18 @@ class Plan:
                 self.sub_weights[name] = subs
         if problems:
             raise SpecError(problems)
+        if external_baseline and "baseline" not in self.sub_weights:  # the grid's land uses, as they are
+            self.sub_weights["baseline"] = {k: {k: 1.0} for k in KEYS}
         self.controllers = {k: _weights(k, spec.controllers.get(k)) for k in KEYS}
         self.intervals = {k: _interval(k, spec.intervals.get(k)) for k in KEYS}
         self.location = (spec.location.lat, spec.location.lon) if spec.location else DEFAULT_LOCATION
-        self.cellsize = CELLSIZE  # an external DEM brings its own
-        self.network = None       # the DEM's 9 x 9 spatial network, once generated
-        self.network_step = None
+        self.cellsize = float(cellsize)
+        self._frozen = True
+
+    def __setattr__(self, name, value):
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"Plan is frozen: {name} cannot be set once the spec is resolved")
+        object.__setattr__(self, name, value)
 
     @property
     def policies(self) -> list[str]:
@@ -314,7 +324,7 @@ def _normalise(field: str, values: dict[str, float], problems, notes) -> dict[st
         return values
     if abs(total - scale) > 1e-9 * scale:
         unit = "" if scale == 1.0 else " %"
-        notes.append(f"{field}: shares summed to {total:g}{unit} of {scale:g}{unit}, normalised")
+        notes.append(Note("normalisation", f"{field}: shares summed to {total:g}{unit} of {scale:g}{unit}, normalised"))
     return {k: v / total for k, v in values.items()}
 
 
@@ -359,7 +369,7 @@ def _scenario_shares(field: str, values: dict[str, float], problems, notes):
     if total <= 0:
         problems.append((field, "hectares sum to 0"))
         return None, None
-    notes.append(f"{field}: {total:g} ha of sub-land-uses mapped onto the nine land uses")
+    notes.append(Note("normalisation", f"{field}: {total:g} ha of sub-land-uses mapped onto the nine land uses"))
     weights = {}
     for k in KEYS:
         s = sum(subs[k].values())
@@ -419,10 +429,6 @@ def _msg(err) -> str:
             return f"{rule}; got {str(err.get('input'))[:40]!r}"
     msg = err.get("msg", "invalid")
     return msg.removeprefix("Value error, ")
-
-
-def resolve(spec: LandscapeSpec, **kw) -> Plan:
-    return Plan(spec, **kw)
 
 
 def spec_key(spec: LandscapeSpec, extra: bytes = b"") -> str:

@@ -26,6 +26,7 @@ from numba import njit
 from scipy.ndimage import distance_transform_edt
 
 from .landuse import KEYS
+from .notes import Note
 from .spec import CHARACTERISTICS
 from .terrain import fbm
 
@@ -73,7 +74,7 @@ def developing_centres(dem: np.ndarray, slope: np.ndarray, count: int, isoline: 
     """(count, 2) cells (row, col) for the developing centres, inside the isoline range, on
     flat ground, spread apart; and notes on any rule that had to give way."""
     rows, cols = dem.shape
-    notes: list[str] = []
+    notes: list[Note] = []
     margin = int(CENTRE_MARGIN * min(rows, cols))
     inner = np.zeros(dem.shape, bool)
     inner[margin:rows - margin, margin:cols - margin] = True
@@ -86,7 +87,7 @@ def developing_centres(dem: np.ndarray, slope: np.ndarray, count: int, isoline: 
         candidates = np.flatnonzero(mask)
         if candidates.size:
             if note:
-                notes.append(note)
+                notes.append(Note("relaxation", note))
             break
     if not candidates.size:
         candidates = np.arange(dem.size)

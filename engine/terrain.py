@@ -38,6 +38,7 @@ from numba import njit
 from scipy.ndimage import gaussian_filter, laplace, uniform_filter
 
 from . import hydrology
+from .notes import Note
 from .spec import CELLSIZE, ELEVATION_CLASSES
 
 CLASS_NAMES = tuple(ELEVATION_CLASSES)
@@ -323,7 +324,7 @@ class Terrain:
     transition_share: float  # share of the cells in transition classes
     valley_scale: float  # valleys' depth relative to the eroded surface
     routing: np.ndarray  # float32, the drained surface before the remap (same order)
-    notes: list[str] = field(default_factory=list)
+    notes: list[Note] = field(default_factory=list)
 
 
 def artificial_dem(shares: dict[str, float], n: int, roughness: float, rng: np.random.Generator) -> Terrain:
@@ -334,27 +335,30 @@ def artificial_dem(shares: dict[str, float], n: int, roughness: float, rng: np.r
     targets, empty = class_targets(shares, info["transition"])
     dem = fit_elevation_classes(u, targets, side)
     step = network_step(n)
-    notes = []
+    notes: list[Note] = []
     if empty.any():
         names = ", ".join(c for c, e in zip(CLASS_NAMES, empty) if e)
-        notes.append(
+        notes.append(Note(
+            "note",
             f"elevation: {names} (not requested, between requested classes) take "
             f"{info['transition']:.1%} of the cells as a transition at a median slope of about "
-            f"{TRANSITION_SLOPE:g} deg; the requested classes keep their proportions"
-        )
+            f"{TRANSITION_SLOPE:g} deg; the requested classes keep their proportions",
+        ))
         if info["transition"] >= MAX_TRANSITION - 1e-9:
-            notes.append(
+            notes.append(Note(
+                "note",
                 f"elevation: the transition is capped at {MAX_TRANSITION:.0%} of the cells; "
-                "it is steeper than real land here"
-            )
+                "it is steeper than real land here",
+            ))
     for c, slope in ramp_slopes(targets, side).items():
         if slope > PLAUSIBLE_RAMP and not empty[CLASS_NAMES.index(c)]:
-            notes.append(
+            notes.append(Note(
+                "note",
                 f"elevation: {c} ({targets[CLASS_NAMES.index(c)]:.1%}) spans "
                 f"{CLASS_RANGES[CLASS_NAMES.index(c)]:g} m: even as one straight slope across the "
                 f"tile it needs {slope:.0f} deg; the requested shares cannot fit at plausible slopes "
-                "(a larger n or more of that class would)"
-            )
+                "(a larger n or more of that class would)",
+            ))
     return Terrain(
         dem,
         dem[::step, ::step].copy(),

@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from . import hydrology
+from .notes import Note
 
 #: Rivers take at most this share of the grid; lakes take the rest of the water share.
 RIVER_MAX_SHARE = 0.012
@@ -73,7 +74,7 @@ class Water:
     lake_list: list[Lake] = field(default_factory=list)
     river: np.ndarray | None = None  # bool, river cells
     main_river_km: float = 0.0
-    notes: list[str] = field(default_factory=list)
+    notes: list[Note] = field(default_factory=list)
 
 
 def place_water(dem: np.ndarray, routing: np.ndarray | None, count: int, cellsize: float) -> Water:

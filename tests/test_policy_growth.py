@@ -12,7 +12,7 @@ from scipy.ndimage import binary_dilation, distance_transform_edt, label, minimu
 from engine.landscape import generate
 from engine.landuse import CODES, KEYS
 from engine.policy import derive_policy
-from engine.spec import DIRECTIONS, parse_spec, preset_spec, resolve
+from engine.spec import DIRECTIONS, Plan, parse_spec, preset_spec
 from engine.suitability import Suitability, characteristics, slope_degrees
 
 ALPINE = {"mountains": 0.3, "high_mountains": 0.4, "alps": 0.3}
@@ -170,8 +170,7 @@ def test_roads_never_change():
     """Cells the baseline holds as roads stay as they are, even where towns shrink."""
     ls = landscape("alpine_towns_shrink")
     spec = ls.spec
-    plan = resolve(spec)
-    plan.cellsize = ls.cellsize
+    plan = Plan(spec, cellsize=ls.cellsize)
     slope = slope_degrees(ls.dem, ls.cellsize)
     ch = characteristics(ls.dem, slope, ls.centres, ls.cellsize, np.random.default_rng(0))
     suit = Suitability(ch, plan.controllers, DIRECTIONS, np.zeros(ls.dem.shape, np.float32))

@@ -44,7 +44,8 @@ def test_rounded_table_is_normalised_and_said_so():
     rounded = dict(BASE, water_bodies=0.005)  # sums to 0.997
     plan = Plan(parse_spec(spec(scenarios={"baseline": rounded})))
     assert sum(plan.shares["baseline"].values()) == pytest.approx(1)
-    assert any("normalised" in n and "scenarios.baseline" in n for n in plan.notes)
+    assert any(kind == "normalisation" and "normalised" in text and "scenarios.baseline" in text
+               for kind, text in plan.notes)
 
 
 @pytest.mark.parametrize("data, field, words", [
@@ -120,3 +121,11 @@ def test_spec_key_is_stable_and_sensitive():
     a, b = parse_spec(spec()), parse_spec(json.dumps(spec()))
     assert spec_key(a) == spec_key(b)
     assert spec_key(a) != spec_key(parse_spec(spec(seed=8)))
+
+
+def test_a_plan_is_frozen_and_its_notes_typed():
+    """The generator reads a plan and returns what it finds; it writes nothing back into it."""
+    plan = Plan(parse_spec(spec(scenarios={"baseline": {**spec()["scenarios"]["baseline"], "forest": 0.3335}})))
+    with pytest.raises(AttributeError, match="Plan is frozen: cellsize"):
+        plan.cellsize = 25.0
+    assert plan.notes and all(note.kind == "normalisation" for note in plan.notes)

@@ -134,7 +134,7 @@ def test_the_report_says_when_shares_cannot_fit():
         1.0,
         np.random.default_rng(1),
     )
-    assert any("cannot fit at plausible slopes" in n and "mountains" in n for n in ter.notes)
+    assert any("cannot fit at plausible slopes" in n and "mountains" in n for _, n in ter.notes)
     ok = terrain.artificial_dem({"lowland": 0.5, "hills": 0.5}, 8, 1.0, np.random.default_rng(1))
     assert not ok.notes
 
