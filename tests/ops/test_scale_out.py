@@ -55,8 +55,9 @@ def test_a_view_rendered_by_one_replica_is_a_hit_on_the_other(replicas):
     # ... and listed by the other's capabilities before it was ever asked for it there
     caps = cb.get("/wpvs", params={"SERVICE": "WPVS", "REQUEST": "GetCapabilities"}).text
     assert f"<wpvs:Name>{ident}:baseline</wpvs:Name>" in caps
-    assert f"<Name>{ident}.baseline</Name>" in cb.get(
-        "/wms", params={"SERVICE": "WMS", "REQUEST": "GetCapabilities"}).text
+    layer = f"{'L' if ident[0].isdigit() else ''}{ident}.baseline"  # a WMS name starts with no digit
+    wms = cb.get("/wms", params={"SERVICE": "WMS", "REQUEST": "GetCapabilities"}).text
+    assert f"<Name>{layer}</Name>" in wms
     assert view(cb, 0, ident=ident).headers["x-cache"] == "MISS"
     assert view(ca, 0, ident=ident).headers["x-cache"] == "HIT"
     assert metric(cb.get("/metrics").text, 'siat_cache_hits_total{layer="redis"}') >= 2
