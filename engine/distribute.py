@@ -104,6 +104,20 @@ def _key(st, w_nb, m, min_nb, patch_size, quota, young):
 
 
 @njit(cache=True)
+def same_neighbours(flat, cell, cols, rows, code):
+    """How many of a cell's 8 neighbours (in the flat grid) hold ``code``."""
+    r = cell // cols
+    c = cell - r * cols
+    m = 0
+    for k in range(8):
+        rr = r + _OFFS_R[k]
+        cc = c + _OFFS_C[k]
+        if 0 <= rr < rows and 0 <= cc < cols and flat[rr * cols + cc] == code:
+            m += 1
+    return m
+
+
+@njit(cache=True)
 def _push(pool_cell, pool_next, used, head, bkt, cell, b):
     """Queue ``cell`` in bucket ``b`` (the caller keeps room in the pool); returns the fill.
     No arrays returned: in numba that costs reference counting on every call."""
@@ -162,13 +176,7 @@ def grow(lu, code, static, eligible, target, seeds, n_plant, quotas, w_nb, min_n
             cell = candidates[i]
             if flat[cell] != FREE or not el[cell]:
                 continue
-            r, c = cell // cols, cell % cols
-            m = 0
-            for k in range(8):
-                rr = r + _OFFS_R[k]
-                cc = c + _OFFS_C[k]
-                if 0 <= rr < rows and 0 <= cc < cols and flat[rr * cols + cc] == code:
-                    m += 1
+            m = same_neighbours(flat, cell, cols, rows, code)
             same[cell] = m
             if m > 0:
                 if used == pool_cell.size:
@@ -759,13 +767,7 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
                 continue
             if not _may_take(frm, cell, below_only, gentle_only, above, steep):
                 continue
-            r, c = cell // cols, cell % cols
-            m = 0
-            for k in range(8):
-                rr = r + _OFFS_R[k]
-                cc = c + _OFFS_C[k]
-                if 0 <= rr < rows and 0 <= cc < cols and flat[rr * cols + cc] == frm:
-                    m += 1
+            m = same_neighbours(flat, cell, cols, rows, frm)
             if m > 0:
                 cand[n_c] = cell
                 score[n_c] = m + jitter[cell]

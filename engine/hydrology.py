@@ -126,7 +126,7 @@ class Flow:
 
 
 @njit(cache=True)
-def _heap_push(hv, hi, size, v, i):
+def heap_push(hv, hi, size, v, i):
     k = size
     while k > 0:
         p = (k - 1) >> 1
@@ -141,7 +141,7 @@ def _heap_push(hv, hi, size, v, i):
 
 
 @njit(cache=True)
-def _heap_pop(hv, hi, size):
+def heap_pop(hv, hi, size):
     """Remove the root; returns the new size (the caller read hv[0], hi[0] before)."""
     size -= 1
     v = hv[size]
@@ -187,10 +187,10 @@ def priority_flood(z, strict, fixed):
             if r == 0 or c == 0 or r == rows - 1 or c == cols - 1:
                 i = r * cols + c
                 seen[i] = True
-                size = _heap_push(hv, hi, size, out[i], i)
+                size = heap_push(hv, hi, size, out[i], i)
     while size > 0:
         i = hi[0]
-        size = _heap_pop(hv, hi, size)
+        size = heap_pop(hv, hi, size)
         ph = 0
         pt = 0
         pit[pt] = i
@@ -218,7 +218,7 @@ def priority_flood(z, strict, fixed):
                     pit[pt] = j
                     pt += 1
                 else:
-                    size = _heap_push(hv, hi, size, out[j], j)
+                    size = heap_push(hv, hi, size, out[j], j)
     return out.reshape(z.shape)
 
 

@@ -47,6 +47,7 @@ from .distribute import (
     largest_remainder,
     patch_quotas,
     place,
+    same_neighbours,
     seed_noise,
 )
 from .landuse import CODES, KEYS
@@ -530,20 +531,6 @@ def _take_ranked(lu, base, fixed, order, code, need, room, extra):
 
 
 @njit(cache=True)
-def _same(flat, cell, cols, rows, code):
-    r = cell // cols
-    c = cell - r * cols
-    m = 0
-    for dr in range(-1, 2):
-        for dc in range(-1, 2):
-            rr = r + dr
-            cc = c + dc
-            if (dr or dc) and 0 <= rr < rows and 0 <= cc < cols and flat[rr * cols + cc] == code:
-                m += 1
-    return m
-
-
-@njit(cache=True)
 def _edge_grow(lu, base, code, key, eligible, cand, batch, need, room, extra, w_nb, penalty):
     """Grow ``code`` from its cells on the map into eligible, unchanged neighbouring cells,
     the best key first (``key`` + ``w_nb`` per same-use neighbour, less ``penalty`` for a
@@ -578,7 +565,7 @@ def _edge_grow(lu, base, code, key, eligible, cand, batch, need, room, extra, w_
                         if same[nb] >= 0 or src == code or src != bf[nb] or not el[nb] \
                                 or (need[src] >= 0 and room[src] <= 0):
                             continue
-                        m = _same(flat, nb, cols, rows, code)
+                        m = same_neighbours(flat, nb, cols, rows, code)
                         same[nb] = m
                         heapq.heappush(heap, (-(kf[nb] + w_nb * m), np.int64(nb)))
     placed = 0
@@ -592,7 +579,7 @@ def _edge_grow(lu, base, code, key, eligible, cand, batch, need, room, extra, w_
                 if same[cell] >= 0 or src == code or src != bf[cell] or not el[cell] \
                         or (need[src] >= 0 and room[src] <= 0):
                     continue
-                m = _same(flat, cell, cols, rows, code)
+                m = same_neighbours(flat, cell, cols, rows, code)
                 same[cell] = m
                 if m > 0:
                     heapq.heappush(heap, (-(kf[cell] + w_nb * m), np.int64(cell)))
@@ -629,7 +616,7 @@ def _edge_grow(lu, base, code, key, eligible, cand, batch, need, room, extra, w_
                     if same[nb] >= 0:
                         same[nb] += 1
                     else:
-                        same[nb] = _same(flat, nb, cols, rows, code)
+                        same[nb] = same_neighbours(flat, nb, cols, rows, code)
                     if el[nb] and flat[nb] != code and flat[nb] == bf[nb]:
                         heapq.heappush(heap, (-(kf[nb] + w_nb * same[nb]), np.int64(nb)))
     return placed, extra
@@ -644,6 +631,6 @@ def _frontier_count(lu, losing, ok, code):
     okf = ok.ravel()
     count = 0
     for cell in range(flat.size):
-        if lo[cell] and okf[cell] and _same(flat, cell, cols, rows, code) > 0:
+        if lo[cell] and okf[cell] and same_neighbours(flat, cell, cols, rows, code) > 0:
             count += 1
     return count

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from .hydrology import heap_pop, heap_push
 from .notes import Note
 
 #: Cost of a cell: 1 + (slope / SLOPE_SCALE) ** 3; beyond MAX_SLOPE the STEEP penalty.
@@ -214,13 +215,13 @@ def _dijkstra(cost, sources):
             continue
         dist[s] = 0.0
         label[s] = i
-        size = _push(hk, hv, size, 0.0, s)
+        size = heap_push(hk, hv, size, 0.0, s)
     off = np.array([-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1], np.int64)
     length = np.array([np.sqrt(2.0), 1.0, np.sqrt(2.0), 1.0, 1.0, np.sqrt(2.0), 1.0, np.sqrt(2.0)])
     while size > 0:
         d = hk[0]
         u = hv[0]
-        size = _pop(hk, hv, size)
+        size = heap_pop(hk, hv, size)
         if d > dist[u]:
             continue
         cu = c2[u]
@@ -231,7 +232,7 @@ def _dijkstra(cost, sources):
                 dist[v] = nd
                 label[v] = label[u]
                 pred[v] = u
-                size = _push(hk, hv, size, nd, v)
+                size = heap_push(hk, hv, size, nd, v)
     # back to the unframed grid
     out_d = np.empty((rows, cols))
     out_l = np.empty((rows, cols), np.int32)
@@ -243,40 +244,6 @@ def _dijkstra(cost, sources):
             p = pred[x]
             out_p[r * cols + c] = -1 if p < 0 else (p // w - 1) * cols + p % w - 1
     return out_d, out_l, out_p
-
-
-@njit(cache=True)
-def _push(hk, hv, size, key, val):
-    i = size
-    hk[i], hv[i] = key, val
-    while i > 0:
-        p = (i - 1) >> 1
-        if hk[p] <= key:
-            break
-        hk[i], hv[i] = hk[p], hv[p]
-        i = p
-    hk[i], hv[i] = key, val
-    return size + 1
-
-
-@njit(cache=True)
-def _pop(hk, hv, size):
-    size -= 1
-    key, val = hk[size], hv[size]
-    i = 0
-    while True:
-        child = 2 * i + 1
-        if child >= size:
-            break
-        if child + 1 < size and hk[child + 1] < hk[child]:
-            child += 1
-        if hk[child] >= key:
-            break
-        hk[i], hv[i] = hk[child], hv[child]
-        i = child
-    if size > 0:
-        hk[i], hv[i] = key, val
-    return size
 
 
 _LINK = np.dtype([("a", np.int64), ("b", np.int64), ("u", np.int64), ("v", np.int64), ("w", np.float64)])

@@ -295,7 +295,7 @@ def _fill_lake(dem, routing, rec, order, site, count, lakes, dam_radius, edge_ga
     sc = site - sr * cols
     hv = np.empty(n, np.float64)
     hi = np.empty(n, np.int32)
-    size = hydrology._heap_push(hv, hi, 0, uf[site], site)
+    size = hydrology.heap_push(hv, hi, 0, uf[site], site)
     seen = np.zeros(n, np.bool_)
     seen[site] = True
     taken = np.empty(count, np.int32)
@@ -304,7 +304,7 @@ def _fill_lake(dem, routing, rec, order, site, count, lakes, dam_radius, edge_ga
     level = -np.inf
     while size > 0 and got < count:
         i = hi[0]
-        size = hydrology._heap_pop(hv, hi, size)
+        size = hydrology.heap_pop(hv, hi, size)
         r = i // cols
         c = i - r * cols
         taken[got] = i
@@ -322,7 +322,7 @@ def _fill_lake(dem, routing, rec, order, site, count, lakes, dam_radius, edge_ga
                 continue  # the lake keeps off the grid's edge
             if not seen[j] and state[j] == 1 and lk[j] == 0:
                 seen[j] = True
-                size = hydrology._heap_push(hv, hi, size, uf[j], j)
+                size = hydrology.heap_push(hv, hi, size, uf[j], j)
     # the spill level: the lowest ground around it outside the catchment, the dam aside
     for m in range(got):
         i = taken[m]
