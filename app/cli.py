@@ -220,7 +220,8 @@ def serve(
     http = functools.partial(TimedH11Protocol, header_timeout_s=settings.header_timeout_s,
                              body_timeout_s=settings.body_timeout_s)
     uvicorn.run("app.main:create_app", factory=True, host=settings.host, port=settings.port, http=http,
-                workers=workers, log_config=None, access_log=False, timeout_graceful_shutdown=30)
+                workers=workers, log_config=None, access_log=False, timeout_graceful_shutdown=30,
+                timeout_keep_alive=settings.keep_alive_s)
 
 
 #: The two sizes the SIAT Flex client asks for: its main view (the WPVS default) and the

@@ -1,14 +1,15 @@
 """uvicorn's h11 protocol with deadlines for the request head and body, for `siat serve`.
 
-uvicorn bounds the idle time between requests (timeout_keep_alive, 5 s) but not a request
-while it arrives: a client sending its head or body at a byte a second, or stopping halfway,
-holds its connection for good, and enough of them starve a service exposed without nginx (whose
-client_header_timeout and client_body_timeout do this job in front of it). Here the head must be
-complete within header_timeout_s of the start of the connection or of the end of the previous
-response, and the body within body_timeout_s of the end of its head (whole times, not times
-between bytes: a trickle does not reset them). Past either: 408 Request Timeout, if no response
-has begun, and the connection closed; an app that was reading the body sees http.disconnect.
-Once a request has arrived, its answer is the app's business (renders have their own timeout).
+uvicorn bounds the idle time between requests (timeout_keep_alive: SIAT_KEEP_ALIVE_S) but not
+a request while it arrives: a client sending its head or body at a byte a second, or stopping
+halfway, holds its connection for good, and enough of them starve a service exposed without
+nginx (whose client_header_timeout and client_body_timeout do this job in front of it). Here the
+head must be complete within header_timeout_s of the start of the connection or, on a kept-alive
+connection, of its first byte (an idle connection is keep-alive's, closed without a word), and
+the body within body_timeout_s of the end of its head (whole times, not times between bytes: a
+trickle does not reset them). Past either: 408 Request Timeout, if no response has begun, and
+the connection closed; an app that was reading the body sees http.disconnect. Once a request has
+arrived, its answer is the app's business (renders have their own timeout).
 """
 from __future__ import annotations
 
@@ -32,6 +33,7 @@ class TimedH11Protocol(H11Protocol):
         self._limits = {"head": header_timeout_s, "body": body_timeout_s}
         self._phase: str | None = None
         self._timer = None
+        self._answered = False  # a response went out: an empty IDLE is keep-alive, not a slow head
 
     def connection_made(self, transport) -> None:
         super().connection_made(transport)
@@ -42,8 +44,9 @@ class TimedH11Protocol(H11Protocol):
         self._follow()
 
     def on_response_complete(self) -> None:
+        self._answered = True
         super().on_response_complete()
-        self._follow()  # keep-alive: the next head's deadline starts now
+        self._follow()  # pipelined bytes already here: the next head's deadline starts now
 
     def connection_lost(self, exc) -> None:
         self._cancel()
@@ -52,6 +55,8 @@ class TimedH11Protocol(H11Protocol):
     def _follow(self) -> None:
         """(Re)arm the timer when the client has moved on to another phase."""
         phase = None if self.transport.is_closing() else _PHASES.get(self.conn.their_state)
+        if phase == "head" and self._answered and not self.conn.trailing_data[0]:
+            phase = None  # idle between requests: uvicorn's keep-alive timer closes it
         if phase == self._phase:
             return
         self._cancel()

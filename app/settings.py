@@ -38,8 +38,11 @@ class Settings(BaseSettings):
     render_timeout_s: float = Field(30.0, gt=0, description="a view, grid or report not made by then "
                                                             "(generating, rendering) gets 503 + Retry-After")
     header_timeout_s: float = Field(30.0, gt=0, description="a request head not complete this long after "
-                                                            "the connection (or the previous answer): 408, "
-                                                            "closed")
+                                                            "the connection (or its first byte): 408, closed")
+    keep_alive_s: float = Field(75.0, gt=0, description="an idle connection is closed after this long: "
+                                                        "longer than a proxy's own idle limit (60 s for "
+                                                        "ingress-nginx and AWS ALB), so it never reuses one "
+                                                        "being closed")
     body_timeout_s: float = Field(30.0, gt=0, description="a request body not complete this long after its "
                                                           "head: 408, closed")
     warm: bool = Field(True, description="compile the kernels and start EGL before the first request")

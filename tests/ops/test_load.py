@@ -131,6 +131,9 @@ def two_workers(tmp_path, redis):
     server = App(tmp_path, workers=2, redis_url=redis.url).start()
     yield server
     assert server.stop() == 0
+    # no worker was replaced (uvicorn's supervisor kills one that misses its health pings): a
+    # replaced worker drops the connections it held, which the client sees as resets
+    assert not [line["msg"] for line in server.lines() if "died" in line["msg"]]
     entries = cached_views(server.cache_dir, redis.url)
     assert entries and all(v is not None for v in entries.values())  # no torn or corrupt entry anywhere
 

@@ -1,7 +1,10 @@
 """Slow and stalled clients against a real `siat serve` over real sockets (issue 11, item 6): a
 request head or body that is not complete within its timeout gets 408 and a closed connection,
 however it trickles; 40 half-sent heads do not keep the service from answering, and are all
-closed; what arrives in time, or takes long to answer, is untouched."""
+closed; what arrives in time, or takes long to answer, is untouched. An idle kept-alive connection
+is not a slow head: it stays open for SIAT_KEEP_ALIVE_S (longer than a proxy's or client's own
+idle limit, so that they never send on a connection the service is just closing) and is then
+closed without a word."""
 import socket
 import time
 
@@ -103,6 +106,41 @@ def test_the_next_head_on_a_kept_alive_connection_has_its_deadline_too(slow_serv
     s.sendall(b"GET /api/v1/regions HTTP/1.1\r\n")  # a second request, never finished
     got = answer(s)
     assert is_408(got, "head") and time.monotonic() - t < TIMEOUT + 1.5, got
+
+
+def one_answer(s: socket.socket) -> bytes:
+    """One whole response (head and Content-Length body) off a kept-alive connection."""
+    data = b""
+    while b"\r\n\r\n" not in data:
+        data += s.recv(65536)
+    head, _, body = data.partition(b"\r\n\r\n")
+    length = int(next(line.split(b":")[1] for line in head.split(b"\r\n")
+                      if line.lower().startswith(b"content-length:")))
+    while len(body) < length:
+        body += s.recv(65536)
+    return head
+
+
+def test_an_idle_kept_alive_connection_outlives_the_head_timeout_and_uvicorns_5_s(slow_server):
+    s = connect(slow_server)
+    s.sendall(HEAD)
+    assert one_answer(s).startswith(b"HTTP/1.1 200 ")
+    time.sleep(6.0)  # idle: past the 2 s head timeout and uvicorn's own keep-alive default (5 s)
+    s.sendall(HEAD)
+    assert one_answer(s).startswith(b"HTTP/1.1 200 ")
+
+
+def test_an_idle_connection_is_closed_without_a_word_after_keep_alive_s(tmp_path):
+    server = Server(tmp_path, keep_alive_s=1.5).start()
+    try:
+        s = connect(server)
+        s.sendall(HEAD)
+        assert one_answer(s).startswith(b"HTTP/1.1 200 ")
+        t = time.monotonic()
+        assert answer(s) == b""  # closed, no 408: nothing was asked
+        assert 1.3 < time.monotonic() - t < 3.5
+    finally:
+        server.stop()
 
 
 def test_what_arrives_in_time_is_served_however_it_was_split(slow_server):
