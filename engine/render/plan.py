@@ -9,6 +9,7 @@ are meshes only in the tiles nearest the observer, within a budget, and point sp
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,6 +61,8 @@ class DrawPlan:
     sprite_instances: int
     bounds: tuple[int, int, int, int]   # x0, y0, x1, y1 (pixels, GL: y up, end exclusive):
                                         # a rectangle holding every pixel the plan can draw
+    ground_bounds: tuple[int, int, int, int]   # the same for the ground out to the horizon (the
+                                               # apron too): above it only sky (ground_bounds())
     thin_px: float                      # the style's sprite thinning (sprite.vert.glsl's u_thin)
     density: float                      # and the cover thinned sprites keep (u_density)
 
@@ -102,6 +105,23 @@ def screen_bounds(boxes: np.ndarray, cam: Camera, pad_px: float) -> tuple[int, i
     x0, x1 = int(max(np.floor(x.min() - pad_px), 0)), int(min(np.ceil(x.max() + pad_px), cam.width))
     y0, y1 = int(max(np.floor(y.min() - pad_px), 0)), int(min(np.ceil(y.max() + pad_px), cam.height))
     return (x0, y0, x1, y1) if x0 < x1 and y0 < y1 else (0, 0, 0, 0)
+
+
+def ground_bounds(cam: Camera, top_z: float, pad_px: float) -> tuple[int, int, int, int]:
+    """The pixel rectangle (GL: y up, end exclusive) below the horizon, padded: all that can
+    show anything but sky when nothing drawn reaches ``top_z`` and the eye is above it (a
+    point below the eye is seen along a ray that points down, and such rays meet the screen
+    below the horizon line, tilted by the roll: its highest end counts). The whole image where
+    something drawn may reach the eye's height, or the camera's up vector does not point up."""
+    full = (0, 0, cam.width, cam.height)
+    if not cam.eye[2] > top_z or not cam.up[2] > 1e-6:
+        return full
+    focal = cam.focal_px
+    # the ray through (u, v) tangent units off the centre: forward + u right + v up; level where
+    # its z is zero, and v is largest at the image's side where the roll lifts the line
+    v = (-cam.forward[2] + abs(cam.right[2]) * cam.width / (2 * focal)) / cam.up[2]
+    y1 = int(min(max(math.ceil(cam.height / 2 + v * focal + pad_px), 0), cam.height))
+    return (0, 0, cam.width, y1) if y1 > 0 else (0, 0, 0, 0)
 
 
 def plan_view(scene: Scene, cam: Camera, style: Style) -> DrawPlan:
@@ -160,5 +180,12 @@ def plan_view(scene: Scene, cam: Camera, style: Style) -> DrawPlan:
     occupied = torder[data.ranges[:, torder, 1].sum(axis=0) > 0]
     drawn = np.concatenate([chunk_boxes[idx], data.tile_boxes[occupied]])
     bounds = screen_bounds(drawn, cam, thin_px + BOUNDS_PAD_PX)
+    # the terrain's, the instances' tiles' and the tallest instance above the highest ground (the
+    # apron lies lower: the landscape's edge levelling off to its mean)
+    top = max(float(chunk_boxes[:, 5].max(initial=-np.inf)),
+              float(data.tile_boxes[:, 5].max(initial=-np.inf)),
+              float(data.heights.max()) + float(data.tile_max_height.max(initial=0.0)))
+    ground = ground_bounds(cam, top, thin_px + BOUNDS_PAD_PX)
     return DrawPlan(terrain=terrain, meshes=meshes, sprites=sprites, mesh_instances=n_mesh,
-                    sprite_instances=n_sprite, bounds=bounds, thin_px=thin_px, density=density)
+                    sprite_instances=n_sprite, bounds=bounds, ground_bounds=ground, thin_px=thin_px,
+                    density=density)

@@ -57,7 +57,7 @@ def render(stage: Stage, view: View) -> np.ndarray:
     stage.sky_vao(sky).render(moderngl.TRIANGLES, vertices=3)
 
     if view.antialias:
-        # over the whole image: the apron of country around the landscape reaches the horizon,
-        # beyond the plan's bounds (which hold the landscape only)
-        fbo = antialias(stage, frame, frame["colour"], fbo, (0, 0, view.width, view.height))
+        # below the horizon: the apron of country around the landscape reaches it, beyond the
+        # plan's bounds (which hold the landscape only); above it is only sky
+        fbo = antialias(stage, frame, frame["colour"], fbo, plan.ground_bounds)
     return read_rgba(fbo, view.width, view.height)

@@ -7,7 +7,10 @@ import numpy as np
 import pytest
 
 from benchmarks.edges import edge_shares
-from engine.render import ViewParams, render_pixels, render_view
+from engine.render import ViewParams, camera_for, render_pixels, render_view
+from engine.render.pipeline import SCENES
+from engine.render.plan import plan_view
+from engine.render.styles import STYLES as STYLE
 
 STYLES = ("realistic", "schematic")
 
@@ -50,3 +53,19 @@ def test_antialiasing_is_the_default_and_false_gives_the_raw_pixels(landscape):
     default = render_view(landscape, "baseline", params)
     assert default == render_view(landscape, "baseline", params.model_copy(update={"antialias": True}))
     assert default != render_view(landscape, "baseline", params.model_copy(update={"antialias": False}))
+
+
+@pytest.mark.parametrize("camera", [dict(), dict(yaw=140, pitch=15), dict(roll=25, pitch=18),
+                                    dict(yaw=300, pitch=30, roll=-10)])
+def test_above_the_ground_bounds_there_is_only_sky(landscape, camera):
+    """The realistic pass smooths only below the horizon (plan.ground_bounds): every row above
+    it must be bare sky (a plain background here, so that sky is one colour)."""
+    params = ViewParams(style="realistic", width=320, height=240, background="#88aacc", antialias=False,
+                        **camera)
+    cam = camera_for(landscape, params)
+    bounds = plan_view(SCENES.get(landscape, "POLICY"), cam, STYLE["realistic"]).ground_bounds
+    raw = render_pixels(landscape, "POLICY", params)[0]
+    above = raw[:params.height - bounds[3]]        # image rows top first, GL's rows bottom up
+    assert (above == raw[0, 0]).all(), f"something drawn above the horizon bound {bounds}"
+    if not camera.get("roll"):
+        assert bounds[3] < params.height, "a level camera looking down has sky above its bound"
