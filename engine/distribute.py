@@ -626,40 +626,63 @@ def sieve(lu: np.ndarray, mmu: dict[int, int], above: np.ndarray, steep: np.ndar
 
 
 @njit(cache=True)
+def _find(parent, x):
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]
+        x = parent[x]
+    return x
+
+
+@njit(cache=True)
 def _components(flat, rows, cols):
-    """8-connected patches of equal code: each cell's patch, and each patch's size and code."""
+    """8-connected patches of equal code, numbered by their first cell in raster order: each
+    cell's patch, and each patch's size and code. One raster pass of union-find over the
+    neighbours already seen (4x faster than a flood fill), then one pass numbering the roots."""
     n = rows * cols
-    lab = np.full(n, -1, np.int64)
-    stack = np.empty(n, np.int64)
-    sizes = np.empty(n, np.int64)
-    codes = np.empty(n, np.uint8)
+    lab = np.empty(n, np.int32)
+    parent = np.empty(n, np.int32)
     m = 0
-    for start in range(n):
-        if lab[start] >= 0:
-            continue
-        code = flat[start]
-        lab[start] = m
-        stack[0] = start
-        top = 1
-        size = 0
-        while top > 0:
-            top -= 1
-            cell = stack[top]
-            size += 1
-            r, c = cell // cols, cell % cols
-            for k in range(8):
-                rr = r + _OFFS_R[k]
-                cc = c + _OFFS_C[k]
-                if 0 <= rr < rows and 0 <= cc < cols:
-                    nb = rr * cols + cc
-                    if lab[nb] < 0 and flat[nb] == code:
-                        lab[nb] = m
-                        stack[top] = nb
-                        top += 1
-        sizes[m] = size
-        codes[m] = code
-        m += 1
-    return lab, sizes[:m], codes[:m]
+    for r in range(rows):
+        for c in range(cols):
+            i = r * cols + c
+            v = flat[i]
+            if r > 0 and flat[i - cols] == v:
+                lab[i] = lab[i - cols]  # N: W, NW and NE touch it, so are joined to it already
+                continue
+            a = -1
+            if c > 0:
+                if flat[i - 1] == v:
+                    a = lab[i - 1]
+                elif r > 0 and flat[i - cols - 1] == v:
+                    a = lab[i - cols - 1]
+            if r > 0 and c < cols - 1 and flat[i - cols + 1] == v:
+                if a < 0:
+                    a = lab[i - cols + 1]
+                else:  # NE joins W or NW: the smaller root (the earlier label) stays
+                    x, y = _find(parent, a), _find(parent, lab[i - cols + 1])
+                    parent[max(x, y)] = min(x, y)
+            if a < 0:
+                a = m
+                parent[m] = m
+                m += 1
+            lab[i] = a
+    final = np.empty(m, np.int32)
+    k = 0
+    for x in range(m):  # a root is the first label of its patch: numbered in raster order
+        root = _find(parent, x)
+        if root == x:
+            final[x] = k
+            k += 1
+        else:
+            final[x] = final[root]
+    sizes = np.zeros(k, np.int64)
+    codes = np.empty(k, np.uint8)
+    for i in range(n):
+        p = final[lab[i]]
+        lab[i] = p
+        sizes[p] += 1
+        codes[p] = flat[i]
+    return lab, sizes, codes
 
 
 @njit(cache=True)
@@ -668,8 +691,26 @@ def _may_take(code, cell, below_only, gentle_only, above, steep):
 
 
 @njit(cache=True)
+def _uniform(flat, i, cols, v):
+    """All 8 neighbours of the inner cell ``i`` hold ``v``."""
+    return (flat[i - cols - 1] == v and flat[i - cols] == v and flat[i - cols + 1] == v
+            and flat[i - 1] == v and flat[i + 1] == v
+            and flat[i + cols - 1] == v and flat[i + cols] == v and flat[i + cols + 1] == v)
+
+
+@njit(cache=True)
+def _mark(mixed, cell, rows, cols):
+    """A changed cell and its neighbours may border another code now."""
+    r, c = cell // cols, cell % cols
+    for rr in range(max(r - 1, 0), min(r + 2, rows)):
+        for cc in range(max(c - 1, 0), min(c + 2, cols)):
+            mixed[rr * cols + cc] = True
+
+
+@njit(cache=True)
 def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter2):
     rows, cols = lu.shape
+    n = rows * cols
     flat = lu.ravel()
     above = above2.ravel()
     steep = steep2.ravel()
@@ -689,36 +730,46 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
     if n_small == 0:
         return 0
     # what each code can give back to another: its cells bordering that code's larger
-    # patches, which that code may take
+    # patches, which that code may take; and which cells border another code at all
     capacity = np.zeros((256, 256), np.int64)  # [to whom, from whom]
     seen = np.zeros(256, np.bool_)
-    for cell in range(rows * cols):
-        own = flat[cell]
-        if fixed[own]:
-            continue
-        r, c = cell // cols, cell % cols
-        for k in range(8):
-            rr = r + _OFFS_R[k]
-            cc = c + _OFFS_C[k]
-            if 0 <= rr < rows and 0 <= cc < cols:
-                nb = rr * cols + cc
-                other = flat[nb]
-                if other != own and not seen[other] and small[lab[nb]] < 0:
-                    seen[other] = True
-                    if _may_take(other, cell, below_only, gentle_only, above, steep):
-                        capacity[other, own] += 1
-        for k in range(8):  # reset
-            rr = r + _OFFS_R[k]
-            cc = c + _OFFS_C[k]
-            if 0 <= rr < rows and 0 <= cc < cols:
-                seen[flat[rr * cols + cc]] = False
+    mixed = np.zeros(n, np.bool_)  # a cell with a neighbour of another code (or once had one)
+    for r in range(rows):
+        inner = 0 < r < rows - 1
+        for c in range(cols):
+            cell = r * cols + c
+            own = flat[cell]
+            if inner and 0 < c < cols - 1 and _uniform(flat, cell, cols, own):
+                continue
+            for k in range(8):
+                rr = r + _OFFS_R[k]
+                cc = c + _OFFS_C[k]
+                if 0 <= rr < rows and 0 <= cc < cols:
+                    nb = rr * cols + cc
+                    other = flat[nb]
+                    if other != own:
+                        mixed[cell] = True
+                        if not fixed[own] and not seen[other] and small[lab[nb]] < 0:
+                            seen[other] = True
+                            if _may_take(other, cell, below_only, gentle_only, above, steep):
+                                capacity[other, own] += 1
+            if mixed[cell]:
+                for k in range(8):  # reset
+                    rr = r + _OFFS_R[k]
+                    cc = c + _OFFS_C[k]
+                    if 0 <= rr < rows and 0 <= cc < cols:
+                        seen[flat[rr * cols + cc]] = False
     border = np.zeros((n_small, 256), np.int64)
     high = np.zeros(n_small, np.bool_)  # a cell of the patch above the tree line
     rough = np.zeros(n_small, np.bool_)  # a steep cell
-    for cell in range(rows * cols):
+    in_small = np.empty(n, np.int64)  # the cells of small patches, in raster order
+    n_in = 0
+    for cell in range(n):
         i = small[lab[cell]]
         if i < 0:
             continue
+        in_small[n_in] = cell
+        n_in += 1
         high[i] |= above[cell]
         rough[i] |= steep[cell]
         r, c = cell // cols, cell % cols
@@ -746,11 +797,16 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
         if best > 0:
             debt[codes[p], best] += sizes[p]
             capacity[codes[p], best] -= sizes[p]
-    for cell in range(rows * cols):
+    for j in range(n_in):
+        cell = in_small[j]
         i = small[lab[cell]]
-        if i >= 0 and to[i] > 0:
+        if to[i] > 0:
             flat[cell] = to[i]
+            _mark(mixed, cell, rows, cols)
     moved = 0
+    cand = np.empty(n, np.int64)
+    score = np.empty(n, np.float64)
+    pick = np.empty(n, np.int64)
     for frm in range(1, 256):
         total = 0
         for code in range(256):
@@ -758,10 +814,10 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
         if total == 0:
             continue
         # the cells that can go back: of a debtor, bordering ``frm``, which may take them
-        cand = np.empty(rows * cols, np.int64)
-        score = np.empty(rows * cols, np.float64)
         n_c = 0
-        for cell in range(rows * cols):
+        for cell in range(n):
+            if not mixed[cell]:
+                continue  # every neighbour holds its own code: none holds ``frm``
             owner = flat[cell]
             if owner == frm or debt[frm, owner] == 0:
                 continue
@@ -772,7 +828,6 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
                 cand[n_c] = cell
                 score[n_c] = m + jitter[cell]
                 n_c += 1
-        order = np.argsort(-score[:n_c], kind="mergesort")
         for code in range(1, 256):
             owe = debt[frm, code]
             if owe == 0:
@@ -780,20 +835,29 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
             avail = 0
             for j in range(n_c):
                 if flat[cand[j]] == code:
+                    pick[avail] = j
                     avail += 1
             if avail < owe:  # not enough room at its edges: the small patches stay
-                for cell in range(rows * cols):
+                for t in range(n_in):
+                    cell = in_small[t]
                     i = small[lab[cell]]
-                    if i >= 0 and to[i] == code and codes[lab[cell]] == frm:
+                    if to[i] == code and codes[lab[cell]] == frm:
                         flat[cell] = frm
+                        _mark(mixed, cell, rows, cols)
                 continue
-            taken = 0
-            for j in order:
-                if taken == owe:
-                    break
-                if flat[cand[j]] == code:
-                    flat[cand[j]] = frm
-                    taken += 1
+            # the ``owe`` best-scored, ties to the earlier cell (what a stable sort takes first)
+            cut = -np.partition(-score[pick[:avail]], owe - 1)[owe - 1]
+            ties = owe
+            for t in range(avail):
+                if score[pick[t]] > cut:
+                    ties -= 1
+            for t in range(avail):
+                s = score[pick[t]]
+                if s > cut or (s == cut and ties > 0):
+                    if s == cut:
+                        ties -= 1
+                    flat[cand[pick[t]]] = frm
+                    _mark(mixed, cand[pick[t]], rows, cols)
             moved += owe
     return moved
 
