@@ -346,18 +346,19 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
                 grow_key, touch = cache["key", key]
                 near = allowed[key] & touch
                 cells = np.flatnonzero(near.ravel())
-                keys[key] = grow_key, near, cells[_descending(grow_key.ravel()[cells])]
-            grow_key, near, near_cells = keys[key]
+                keys[key] = (grow_key, near, *_without_own(cells[_descending(grow_key.ravel()[cells])],
+                                                           base_lu, code, grow_key))
+            grow_key, near, near_cells, near_next = keys[key]
             room = none
             if chains:
                 room = lim
                 saved, lim[code] = lim[code], 0  # never displaces itself
-            ok, cand = (near, near_cells) if touching else (allowed[key], NO_CELLS)
+            ok, cand, nxt = (near, near_cells, near_next) if touching else (allowed[key], NO_CELLS, NO_KEYS)
             w_nb = float(neighbour_weight(plan.controllers[key]))
             if cand.size or not touching:
                 batch = FRONTIER_FACTOR * int(need[code]) + 256
-                _, extra = _edge_grow(lu, base_lu, np.uint8(code), grow_key, ok, cand, batch, need, room,
-                                      extra, w_nb, CHAIN_PENALTY)
+                _, extra = _edge_grow(lu, base_lu, np.uint8(code), grow_key, ok, cand, nxt, batch, need,
+                                      room, extra, w_nb, CHAIN_PENALTY)
             if chains:
                 lim[code] = saved
         if chains and extra == before:
@@ -366,6 +367,16 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
 
 
 NO_CELLS = np.empty(0, np.int64)
+NO_KEYS = np.empty(0, np.float32)
+
+
+def _without_own(order: np.ndarray, base_lu: np.ndarray, code: int, key: np.ndarray):
+    """``order`` less the land use's own baseline cells (edge growth always passes over them:
+    most of the cells touching its patches), and for each cell left the key of the cell that
+    followed the previous one left in ``order``: what the batch test compared (same choices)."""
+    kept = np.flatnonzero(base_lu.ravel()[order] != code)
+    after = np.concatenate(([0], kept[:-1] + 1)) if kept.size else kept
+    return order[kept], key.ravel()[order[after]]
 
 
 def _descending(values: np.ndarray) -> np.ndarray:
@@ -531,15 +542,16 @@ def _take_ranked(lu, base, fixed, order, code, need, room, extra):
 
 
 @njit(cache=True)
-def _edge_grow(lu, base, code, key, eligible, cand, batch, need, room, extra, w_nb, penalty):
+def _edge_grow(lu, base, code, key, eligible, cand, cand_next, batch, need, room, extra, w_nb, penalty):
     """Grow ``code`` from its cells on the map into eligible, unchanged neighbouring cells,
     the best key first (``key`` + ``w_nb`` per same-use neighbour, less ``penalty`` for a
     cell that starts a chain), while it needs cells. ``cand``: the cells its frontier starts
     among, best static key first, queued ``batch`` at a time (empty: every cell next to its
-    cells, at once). A cell of a decreasing land use is taken outright;
-    one of another land use with ``room`` left (per code) costs a cell of it and of the chain
-    budget ``extra`` and leaves its land use a cell to regrow. Returns (cells taken, budget
-    left)."""
+    cells, at once); the next batch is queued when the queue's best falls below
+    ``cand_next[i]``, i the next of ``cand`` (see ``_without_own``). A cell of a decreasing
+    land use is taken outright; one of another land use with ``room`` left (per code) costs a
+    cell of it and of the chain budget ``extra`` and leaves its land use a cell to regrow.
+    Returns (cells taken, budget left)."""
     rows, cols = lu.shape
     flat = lu.ravel()
     bf = base.ravel()
@@ -570,7 +582,7 @@ def _edge_grow(lu, base, code, key, eligible, cand, batch, need, room, extra, w_
                         heapq.heappush(heap, (-(kf[nb] + w_nb * m), np.int64(nb)))
     placed = 0
     while need[code] > 0:
-        if nxt < cand.size and (len(heap) == 0 or -heap[0][0] < kf[cand[nxt]]):
+        if nxt < cand.size and (len(heap) == 0 or -heap[0][0] < cand_next[nxt]):
             queued = 0
             while nxt < cand.size and queued < batch:
                 cell = cand[nxt]
