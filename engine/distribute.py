@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from scipy.ndimage import distance_transform_edt, label
+from scipy.ndimage import distance_transform_edt
 
 from .landuse import CODES, KEYS, SUB_BY_KEY
 from .notes import Note
@@ -301,12 +301,21 @@ def block_seeds(lu, static, eligible, block, noise, candidates):
     st = static.ravel()
     el = eligible.ravel()
     sparse = candidates.size > 0
+    tile_r = np.arange(rows) // block * nbc  # tables, not divisions per cell
+    tile_c = np.arange(cols) // block
+    r, c = 0, -1
     for i in range(candidates.size if sparse else rows * cols):
-        cell = candidates[i] if sparse else i
+        if sparse:
+            cell = candidates[i]
+            r = cell // cols
+            c = cell - r * cols
+        else:
+            cell = i
+            c += 1
+            if c == cols:
+                r, c = r + 1, 0
+        b = tile_r[r] + tile_c[c]
         v = st[cell]
-        r = cell // cols
-        c = cell - r * cols
-        b = (r // block) * nbc + c // block
         if v <= score[b] or flat[cell] != FREE or not el[cell]:
             continue  # no better than its tile's best with room, or taken
         room = 0
@@ -456,14 +465,9 @@ def roomy(lu: np.ndarray, eligible: np.ndarray, cells: int) -> np.ndarray:
     free = eligible & (lu == FREE)
     if cells <= 1:
         return free
-    labels, _ = label(free, _EIGHT)
-    sizes = np.bincount(labels.ravel())
-    big = sizes >= cells
-    big[0] = False
-    return big[labels]
+    lab, sizes, _ = _components(free.view(np.uint8).ravel(), *free.shape)  # free and taken regions
+    return (sizes >= cells)[lab].reshape(free.shape) & free
 
-
-_EIGHT = np.ones((3, 3), bool)
 NEAREST_SEEDS = 64
 
 
