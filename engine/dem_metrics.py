@@ -23,8 +23,11 @@ from .suitability import slope_degrees
 EXCEEDANCE_RANGE_KM2 = (0.02, 1.0)
 
 
-def slope_stats(dem: np.ndarray, cellsize: float, mask: np.ndarray | None = None) -> dict[str, float]:
-    s = slope_degrees(np.asarray(dem, np.float32), float(cellsize))
+def slope_stats(dem: np.ndarray, cellsize: float, mask: np.ndarray | None = None,
+                slope: np.ndarray | None = None) -> dict[str, float]:
+    """Median, 90th percentile and share over 60 degrees of the slope; ``slope``: the DEM's
+    slope_degrees when already known (not computed twice)."""
+    s = slope_degrees(np.asarray(dem, np.float32), float(cellsize)) if slope is None else slope
     if mask is not None:
         s = s[mask]
     if s.size == 0:
@@ -187,11 +190,13 @@ def class_moves(
 
 
 def terrain_report(
-    dem: np.ndarray, cellsize: float, water, terrain, requested: dict[str, float] | None
+    dem: np.ndarray, cellsize: float, water, terrain, requested: dict[str, float] | None,
+    slope: np.ndarray | None = None,
 ) -> dict:
-    """The report's terrain section: drainage, rivers, lakes, slopes, shares that moved."""
+    """The report's terrain section: drainage, rivers, lakes, slopes, shares that moved
+    (``slope``: slope_degrees of ``dem``, when the caller has it)."""
     mask = None if water is None else water.mask
-    s = slope_stats(dem, cellsize)
+    s = slope_stats(dem, cellsize, slope=slope)
     d = depression_stats(dem, mask)
     out = {
         "closed_depression_share": round(d["share"], 5),

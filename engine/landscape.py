@@ -233,7 +233,7 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
                    lat=plan.location[0], lon=plan.location[1], tree_line=spec.tree_line, cellsize=cellsize,
                    water=water, roads=roads)
     ls.report = build_report(ls, plan, notes, warnings, terrain)
-    ls.report["terrain"] = terrain_report(ls.dem, cellsize, water, terrain, plan.elevation or None)
+    ls.report["terrain"] = terrain_report(ls.dem, cellsize, water, terrain, plan.elevation or None, slope)
     return ls
 
 
@@ -387,5 +387,14 @@ def _n_of(shape: tuple[int, int]) -> int | None:
 
 
 def _sub_counts(sub: np.ndarray) -> dict[str, int]:
-    codes, counts = np.unique(sub, return_counts=True)
-    return {SUB_BY_CODE[int(c)].key: int(n) for c, n in zip(codes, counts)}
+    counts = sub_code_counts(np.ascontiguousarray(sub, np.uint16))  # ascending codes, as np.unique
+    return {SUB_BY_CODE[int(c)].key: int(counts[c]) for c in np.flatnonzero(counts)}
+
+
+@njit(cache=True)
+def sub_code_counts(sub):
+    """Cells per code of a uint16 grid (np.unique sorts the grid first: 20x slower)."""
+    out = np.zeros(65536, np.int64)
+    for v in sub.ravel():
+        out[v] += 1
+    return out
