@@ -234,6 +234,7 @@ def derive_policy(base_lu: np.ndarray, counts: dict[str, int], suit, plan, rng: 
     ``keep``: cells that never change (roads); ``water_order``: a callable giving the cells in
     the order new water takes them (``river_order``), called only when water grows; ``cache``:
     a dict kept across the policy cases of one baseline (what depends on the baseline only)."""
+    cache = {} if cache is None else cache
     base_counts = np.bincount(base_lu.ravel(), minlength=_N).astype(np.int64)
     need = np.zeros(_N, np.int64)  # cells each land use (by code) still has to gain (< 0: lose)
     for k in KEYS:
@@ -258,9 +259,8 @@ def derive_policy(base_lu: np.ndarray, counts: dict[str, int], suit, plan, rng: 
         if absent and mode == "plausible":
             _release_and_place(lu, base_lu, fixed, need, suit, plan, rng, name, notes, only=absent)
         if mode == "plausible":
-            extra = _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra,
-                                {} if cache is None else cache)  # 3. at the edges
-            _nearest(lu, base_lu, fixed, need, suit, plan, name, notes)  # 4. the nearest cells left
+            extra = _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra, cache)  # 3. edges
+            _nearest(lu, base_lu, fixed, need, suit, plan, name, notes, cache)  # 4. the nearest cells left
         _release_and_place(lu, base_lu, fixed, need, suit, plan, rng, name, notes)  # 5. the rest
     assert not need.any() and not (lu == FREE).any(), "every requested cell is placed"
     changes = np.where(lu != base_lu, base_lu * 10 + lu, 0).astype(np.uint8)
@@ -280,16 +280,17 @@ def transitions_of(base_lu: np.ndarray, lu: np.ndarray) -> dict[str, dict[str, i
     return out
 
 
-def _hard_limits(key: str, ch, plan, base_lu: np.ndarray | None = None) -> np.ndarray:
+def _hard_limits(key: str, ch, plan, base_lu: np.ndarray | None = None,
+                 cache: dict | None = None) -> np.ndarray:
     """Cells a land use may never take: artificial surfaces above the tree line, on steep
     ground, or (given the baseline, where it has towns) beyond TOWN_REACH of its towns;
-    forest above the tree line."""
+    forest above the tree line. ``cache``: as derive_policy's."""
     if key == "artificial_surfaces":
         out = (ch.elevation > plan.spec.tree_line) | (ch.slope > ARTIFICIAL_MAX_SLOPE)
         if base_lu is not None:
             town = np.uint8(CODES[key])
             if (base_lu == town).any():
-                out |= _rings(base_lu, town) > TOWN_REACH / plan.cellsize
+                out |= _base_rings(base_lu, town, {} if cache is None else cache) > TOWN_REACH / plan.cellsize
         return out
     if key == "forest":
         return ch.elevation > plan.spec.tree_line
@@ -319,7 +320,7 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
                 interval = plan.intervals[key]
                 cache["allowed", key] = (eligibility(key, ch, interval, plan.spec.tree_line,
                                                      {"max_distance", "max_height_difference"})
-                                         & ~_hard_limits(key, ch, plan, base_lu))
+                                         & ~_hard_limits(key, ch, plan, base_lu, cache))
             allowed[key] = cache["allowed", key] & ~fixed
     none = np.zeros(_N, np.int64)
     phases = ([(True, chains) for _ in range(ROUNDS) for chains in (False, True)]
@@ -342,7 +343,7 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
             code = CODES[key]
             if key not in keys:
                 if ("key", key) not in cache:
-                    cache["key", key] = _edge_key(key, base_lu, own, suit)
+                    cache["key", key] = _edge_key(key, base_lu, own, suit, cache)
                 grow_key, touch = cache["key", key]
                 near = allowed[key] & touch
                 cells = np.flatnonzero(near.ravel())
@@ -404,11 +405,12 @@ def _regrow_room(lu, base_lu, need, movable, allowed) -> np.ndarray:
     return lim
 
 
-def _edge_key(key: str, base_lu: np.ndarray, own: np.ndarray, suit) -> tuple[np.ndarray, np.ndarray]:
+def _edge_key(key: str, base_lu: np.ndarray, own: np.ndarray, suit,
+              cache: dict) -> tuple[np.ndarray, np.ndarray]:
     """Static part of a cell's edge-growth key for ``key`` (see TOUCH_BONUS), and the cells
     touching its baseline patches."""
     code = CODES[key]
-    rings = _rings(base_lu, np.uint8(code))
+    rings = _base_rings(base_lu, np.uint8(code), cache)
     touch = rings < 1.5
     conv = np.zeros(_N, np.float32)
     for src in KEYS:
@@ -416,6 +418,13 @@ def _edge_key(key: str, base_lu: np.ndarray, own: np.ndarray, suit) -> tuple[np.
             conv[CODES[src]] = CONVERSION_BONUS * (1.0 - CONVERSIONS[src].index(key) / (len(KEYS) - 1))
     return (suit.static(key) - np.float32(RELEASE_WEIGHT) * own + np.float32(TOUCH_BONUS) * touch
             - np.float32(RING_PENALTY) * rings + conv[base_lu]).astype(np.float32), touch
+
+
+def _base_rings(base_lu: np.ndarray, code, cache: dict) -> np.ndarray:
+    """_rings of the baseline, once per code for all the policy cases (read only)."""
+    if ("rings", int(code)) not in cache:
+        cache["rings", int(code)] = _rings(base_lu, np.uint8(code))
+    return cache["rings", int(code)]
 
 
 @njit(cache=True)
@@ -456,7 +465,7 @@ def _rings(lu, code):
     return d
 
 
-def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[Note]) -> None:
+def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[Note], cache: dict) -> None:
     """What edge growth could not take: the unchanged cells of decreasing land uses nearest to
     each growing land use's patches, the most suitable first at equal distance; beyond the
     hard limits (tree line, slope) only where the decreasing land uses hold nothing else."""
@@ -466,7 +475,7 @@ def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[Note])
         if need[code] <= 0 or key == "water_bodies" or not (lu == code).any():
             continue
         terrain = _hard_limits(key, ch, plan)
-        for limits, beyond in ((_hard_limits(key, ch, plan, base_lu), None),
+        for limits, beyond in ((_hard_limits(key, ch, plan, base_lu, cache), None),
                                (terrain, "the reach of the towns"),
                                (np.zeros_like(terrain), "its hard limits (tree line, slope)")):
             if need[code] <= 0:
