@@ -416,8 +416,22 @@ def _edge_key(key: str, base_lu: np.ndarray, own: np.ndarray, suit,
     for src in KEYS:
         if src != key:
             conv[CODES[src]] = CONVERSION_BONUS * (1.0 - CONVERSIONS[src].index(key) / (len(KEYS) - 1))
-    return (suit.static(key) - np.float32(RELEASE_WEIGHT) * own + np.float32(TOUCH_BONUS) * touch
-            - np.float32(RING_PENALTY) * rings + conv[base_lu]).astype(np.float32), touch
+    grow_key = _edge_sum(suit.static(key), own, rings, touch, base_lu, conv, np.float32(RELEASE_WEIGHT),
+                         np.float32(TOUCH_BONUS), np.float32(RING_PENALTY))
+    return grow_key, touch
+
+
+@njit(cache=True)
+def _edge_sum(st, own, rings, touch, base, conv, rw, tb, rp):
+    """st - rw own + tb touch - rp rings + conv[base] in float32, term by term as numpy
+    would, in one pass instead of six."""
+    rows, cols = st.shape
+    out = np.empty((rows, cols), np.float32)
+    for r in range(rows):
+        for c in range(cols):
+            out[r, c] = (st[r, c] - rw * own[r, c] + tb * np.float32(touch[r, c])
+                         - rp * rings[r, c] + conv[base[r, c]])
+    return out
 
 
 def _base_rings(base_lu: np.ndarray, code, cache: dict) -> np.ndarray:
