@@ -107,15 +107,27 @@ def place_water(dem: np.ndarray, routing: np.ndarray | None, count: int, cellsiz
         if np.count_nonzero(key > 0) >= river_cells or head <= CHANNEL_KM2 * 1e6:
             break
         head = max(head / 2.0, CHANNEL_KM2 * 1e6)
-    order = np.argsort(-key.ravel(), kind="stable")[:river_cells]
     river = np.zeros(dem.size, bool)
-    river[order] = True
+    river[first_by_key(key.ravel(), river_cells)] = True
     river = whole_rivers(river.reshape(dem.shape), key, water.mask, min_patch_cells(cellsize))
     water.river = river
     water.mask |= river
     water.main_river_km = main_river_length(flow, river, cellsize)
     _drain(dem, flow, lakes)
     return water
+
+
+def first_by_key(key: np.ndarray, count: int) -> np.ndarray:
+    """The ``count`` cells of highest ``key``, ties to the lower index: the set a stable sort of
+    -key puts first, found by a partition (not a sort of the grid)."""
+    if count >= key.size:
+        return np.arange(key.size)
+    if count <= 0:
+        return np.empty(0, np.int64)
+    neg = -key
+    cut = np.partition(neg, count - 1)[count - 1]
+    above = np.flatnonzero(neg < cut)
+    return np.concatenate((above, np.flatnonzero(neg == cut)[:count - above.size]))
 
 
 def min_patch_cells(cellsize: float) -> int:
