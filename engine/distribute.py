@@ -733,10 +733,11 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
             n_small += 1
     if n_small == 0:
         return 0
+    nc = int(codes.max()) + 1  # the tables below span the codes on the grid, not all 256
     # what each code can give back to another: its cells bordering that code's larger
     # patches, which that code may take; and which cells border another code at all
-    capacity = np.zeros((256, 256), np.int64)  # [to whom, from whom]
-    seen = np.zeros(256, np.bool_)
+    capacity = np.zeros((nc, nc), np.int64)  # [to whom, from whom]
+    seen = np.zeros(nc, np.bool_)
     mixed = np.zeros(n, np.bool_)  # a cell with a neighbour of another code (or once had one)
     for r in range(rows):
         inner = 0 < r < rows - 1
@@ -763,7 +764,7 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
                     cc = c + _OFFS_C[k]
                     if 0 <= rr < rows and 0 <= cc < cols:
                         seen[flat[rr * cols + cc]] = False
-    border = np.zeros((n_small, 256), np.int64)
+    border = np.zeros((n_small, nc), np.int64)
     high = np.zeros(n_small, np.bool_)  # a cell of the patch above the tree line
     rough = np.zeros(n_small, np.bool_)  # a steep cell
     in_small = np.empty(n, np.int64)  # the cells of small patches, in raster order
@@ -785,13 +786,13 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
                 if other != flat[cell]:
                     border[i, other] += 1
     to = np.zeros(n_small, np.int64)
-    debt = np.zeros((256, 256), np.int64)  # [from, to]: cells "to" owes back to "from"
+    debt = np.zeros((nc, nc), np.int64)  # [from, to]: cells "to" owes back to "from"
     for p in range(n_p):
         i = small[p]
         if i < 0:
             continue
         best = 0
-        for code in range(1, 256):
+        for code in range(1, nc):
             barred = (below_only[code] and high[i]) or (gentle_only[code] and rough[i])
             if (border[i, code] > 0 and not fixed[code] and not barred
                     and capacity[codes[p], code] >= sizes[p]):
@@ -811,9 +812,9 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
     cand = np.empty(n, np.int64)
     score = np.empty(n, np.float64)
     pick = np.empty(n, np.int64)
-    for frm in range(1, 256):
+    for frm in range(1, nc):
         total = 0
-        for code in range(256):
+        for code in range(nc):
             total += debt[frm, code]
         if total == 0:
             continue
@@ -832,7 +833,7 @@ def _sieve_round(lu, mmu, fixed, below_only, gentle_only, above2, steep2, jitter
                 cand[n_c] = cell
                 score[n_c] = m + jitter[cell]
                 n_c += 1
-        for code in range(1, 256):
+        for code in range(1, nc):
             owe = debt[frm, code]
             if owe == 0:
                 continue
