@@ -665,7 +665,17 @@ def _frontier_count(lu, losing, ok, code):
     lo = losing.ravel()
     okf = ok.ravel()
     count = 0
-    for cell in range(flat.size):
-        if lo[cell] and okf[cell] and same_neighbours(flat, cell, cols, rows, code) > 0:
-            count += 1
+    for r in range(rows):
+        inner = 0 < r < rows - 1
+        for c in range(cols):
+            i = r * cols + c
+            if not (lo[i] and okf[i]):
+                continue
+            if inner and 0 < c < cols - 1:  # no bounds to check, no division
+                if (flat[i - cols - 1] == code or flat[i - cols] == code or flat[i - cols + 1] == code
+                        or flat[i - 1] == code or flat[i + 1] == code or flat[i + cols - 1] == code
+                        or flat[i + cols] == code or flat[i + cols + 1] == code):
+                    count += 1
+            elif same_neighbours(flat, i, cols, rows, code) > 0:
+                count += 1
     return count
