@@ -25,12 +25,11 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from scipy.ndimage import distance_transform_edt
 
 from .landuse import CODES, KEYS, SUB_BY_KEY
 from .notes import Note
 from .spec import BELOW_TREE_LINE, TOWN_MAX_SLOPE
-from .suitability import NEAR, Characteristics, Suitability, neighbour_weight
+from .suitability import NEAR, Characteristics, Suitability, distance_to, neighbour_weight
 
 #: Priority order of the report's assumptions (section 3): water on the lowest ground;
 #: artificial surfaces, the independent land use, at the centres; open spaces above the tree
@@ -480,7 +479,7 @@ def nearest_seeds(lu: np.ndarray, code: int, feasible: np.ndarray, static: np.nd
         return cells.astype(np.int64)
     mine = lu == code
     if mine.any():
-        dist = distance_transform_edt(~mine).ravel()[cells]
+        dist = distance_to(~mine).ravel()[cells]
     else:
         dist = ch.distance.ravel()[cells] / ch.cellsize
     score = dist - static.ravel()[cells]

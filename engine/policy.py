@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 from numba import njit
-from scipy.ndimage import distance_transform_edt, minimum_filter
+from scipy.ndimage import minimum_filter
 
 from . import hydrology
 from .distribute import (
@@ -52,7 +52,7 @@ from .distribute import (
 )
 from .landuse import CODES, KEYS
 from .notes import Note
-from .suitability import neighbour_weight
+from .suitability import distance_to, neighbour_weight
 from .water import CHANNEL_KM2, HEAD_FRACTION, MAX_HALF_WIDTH, river_keys
 
 #: For each land use that loses cells, where they most likely go, most likely first.
@@ -500,7 +500,7 @@ def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[Note],
             if beyond and key in ("artificial_surfaces", "forest"):
                 notes.append(Note("note", f"{name}: {key}: {int(need[code])} cells beyond {beyond}: the "
                                           "land uses that decrease hold no other cells"))
-            dist = distance_transform_edt(lu != code).ravel()[cand]
+            dist = distance_to(lu != code).ravel()[cand]
             order = cand[np.lexsort((-suit.static(key).ravel()[cand], np.round(dist)))]
             _take_ranked(lu, base_lu, fixed, order, np.uint8(code), need, np.zeros(_N, np.int64), 0)
 

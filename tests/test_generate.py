@@ -192,3 +192,20 @@ def test_a_policy_changes_sub_land_uses_on_the_fewest_cells(policy):
     kept = int(np.count_nonzero(stay & (base.sub == pol.sub)))
     assert kept == keepable
     assert kept < int(np.count_nonzero(stay))  # the case does move some types (else it tests nothing)
+
+
+def test_first_by_key_is_what_a_stable_sort_puts_first():
+    """The river's cells (engine.water.first_by_key): the set a stable sort of -key puts
+    first, ties (zeros, lakes' -1, equal keys) to the lower index."""
+    from engine.water import first_by_key
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        n = int(rng.integers(1, 500))
+        key = np.round(rng.normal(size=n), 1) * (rng.random(n) < 0.7)
+        key[rng.random(n) < 0.1] = -1.0
+        for count in (0, 1, int(rng.integers(0, n + 1)), n, n + 3):
+            ref = np.zeros(n, bool)
+            ref[np.argsort(-key, kind="stable")[:count]] = True
+            got = np.zeros(n, bool)
+            got[first_by_key(key, count)] = True
+            assert np.array_equal(got, ref)

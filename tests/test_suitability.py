@@ -97,3 +97,23 @@ def test_centres_inside_the_isoline_range_and_apart():
     assert ((z >= lo) & (z <= hi)).all()
     gaps = [np.hypot(*(a - b)) for i, a in enumerate(centres) for b in centres[i + 1:]]
     assert min(gaps) > 20
+
+
+@pytest.mark.parametrize("sampling", [1.0, 20.0, 25.0, 12.5])
+def test_distance_to_is_scipys_edt_bit_for_bit(sampling):
+    """The numba distance transform replaces scipy's in the placement: same float64 bytes, on
+    scattered, sparse, striped and patchy masks (12.5 m goes to scipy itself)."""
+    from scipy.ndimage import distance_transform_edt, gaussian_filter
+
+    from engine.suitability import distance_to
+    rng = np.random.default_rng(4)
+    masks = [rng.random((rows, cols)) > frac
+             for rows, cols in ((1, 1), (1, 40), (40, 1), (33, 57), (129, 129)) for frac in (0.5, 0.02)]
+    few = np.ones((97, 61), bool)
+    few[[3, 50, 90], [60, 0, 30]] = False
+    stripe = np.ones((40, 70), bool)
+    stripe[:, 20] = False
+    f = gaussian_filter(rng.random((257, 257)), 6)
+    for bg in masks + [few, stripe, f < np.quantile(f, 0.6)]:
+        ref = distance_transform_edt(bg, sampling=None if sampling == 1.0 else sampling)
+        assert distance_to(bg, sampling).tobytes() == ref.tobytes()
