@@ -445,38 +445,47 @@ def _base_rings(base_lu: np.ndarray, code, cache: dict) -> np.ndarray:
 def _rings(lu, code):
     """Distance (cells) of every cell to the nearest cell of ``code``: a two-pass chamfer with
     steps 1 and sqrt 2 (never under the Euclidean distance, at most 8 % over), capped at
-    MAX_RING."""
+    MAX_RING. In float32 throughout (rounding each step is monotone: the same minima as in
+    double), inner cells without bounds tests."""
     rows, cols = lu.shape
+    flat = lu.ravel()
+    one = np.float32(1.0)
     diag = np.float32(np.sqrt(2.0))
-    d = np.full((rows, cols), MAX_RING, np.float32)
+    d = np.full(rows * cols, np.float32(MAX_RING), np.float32)
     for r in range(rows):
+        row = r * cols
         for c in range(cols):
-            if lu[r, c] == code:
-                d[r, c] = 0.0
+            i = row + c
+            if flat[i] == code:
+                d[i] = 0.0
                 continue
-            v = d[r, c]
+            v = d[i]
             if c > 0:
-                v = min(v, d[r, c - 1] + 1.0)
+                v = min(v, d[i - 1] + one)
             if r > 0:
-                v = min(v, d[r - 1, c] + 1.0)
+                u = i - cols
+                v = min(v, d[u] + one)
                 if c > 0:
-                    v = min(v, d[r - 1, c - 1] + diag)
+                    v = min(v, d[u - 1] + diag)
                 if c < cols - 1:
-                    v = min(v, d[r - 1, c + 1] + diag)
-            d[r, c] = v
+                    v = min(v, d[u + 1] + diag)
+            d[i] = v
     for r in range(rows - 1, -1, -1):
+        row = r * cols
         for c in range(cols - 1, -1, -1):
-            v = d[r, c]
+            i = row + c
+            v = d[i]
             if c < cols - 1:
-                v = min(v, d[r, c + 1] + 1.0)
+                v = min(v, d[i + 1] + one)
             if r < rows - 1:
-                v = min(v, d[r + 1, c] + 1.0)
+                w = i + cols
+                v = min(v, d[w] + one)
                 if c > 0:
-                    v = min(v, d[r + 1, c - 1] + diag)
+                    v = min(v, d[w - 1] + diag)
                 if c < cols - 1:
-                    v = min(v, d[r + 1, c + 1] + diag)
-            d[r, c] = v
-    return d
+                    v = min(v, d[w + 1] + diag)
+            d[i] = v
+    return d.reshape(rows, cols)
 
 
 def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[Note], cache: dict) -> None:
