@@ -314,6 +314,7 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
     own = cache["own"]
     keys: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     allowed: dict[str, np.ndarray] = {}
+    free = ~fixed
     for key in KEYS:
         if need[CODES[key]] != 0 or movable[CODES[key]]:
             if ("allowed", key) not in cache:
@@ -321,8 +322,11 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
                 cache["allowed", key] = (eligibility(key, ch, interval, plan.spec.tree_line,
                                                      {"max_distance", "max_height_difference"})
                                          & ~_hard_limits(key, ch, plan, base_lu, cache))
-            allowed[key] = cache["allowed", key] & ~fixed
+            allowed[key] = cache["allowed", key] & free
     none = np.zeros(_N, np.int64)
+    regrow = [k for k in allowed if movable[CODES[k]]]  # what chains may displace, in one stack
+    regrow_codes = np.array([CODES[k] for k in regrow], np.uint8)
+    regrow_ok = np.stack([allowed[k] for k in regrow]) if regrow else np.zeros((0, *lu.shape), bool)
     phases = ([(True, chains) for _ in range(ROUNDS) for chains in (False, True)]
               + [(False, False), (False, True), (False, False)])
     stalled = False  # a chain phase at the patches displaced nothing: later rounds would not either
@@ -332,7 +336,7 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
         if touching and stalled:
             continue
         if chains:
-            lim = _regrow_room(lu, base_lu, need, movable, allowed) if extra > 0 else none
+            lim = _regrow_room(lu, base_lu, need, regrow_codes, regrow_ok) if extra > 0 else none
             if not lim.any():
                 stalled = touching
                 continue
@@ -393,15 +397,13 @@ def _descending(values: np.ndarray) -> np.ndarray:
 FRONTIER_FACTOR = 4
 
 
-def _regrow_room(lu, base_lu, need, movable, allowed) -> np.ndarray:
-    """Per code: how many cells a chain may take from a movable land use, the cells of
-    decreasing land uses on its own frontier that it could regrow on."""
+def _regrow_room(lu, base_lu, need, codes: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """Per code: how many cells a chain may take from a movable land use (``codes``, each
+    with the cells it may take, ``ok``), the cells of decreasing land uses on its own frontier
+    that it could regrow on."""
     losing = (need < 0)[lu] & (lu == base_lu)
     lim = np.zeros(_N, np.int64)
-    for key, ok in allowed.items():
-        code = CODES[key]
-        if movable[code]:
-            lim[code] = min(_frontier_count(lu, losing, ok, np.uint8(code)), int(-need[need < 0].sum()))
+    lim[codes] = np.minimum(_frontier_counts(lu, losing, ok, codes), int(-need[need < 0].sum()))
     return lim
 
 
@@ -667,24 +669,24 @@ def _edge_grow(lu, base, code, key, eligible, cand, cand_next, batch, need, room
 
 
 @njit(cache=True)
-def _frontier_count(lu, losing, ok, code):
-    """Cells of ``losing`` and ``ok`` with a neighbour of ``code``."""
+def _frontier_counts(lu, losing, ok, codes):
+    """For each of ``codes`` (< 64): the cells of ``losing`` and its ``ok`` layer with a
+    neighbour of that code; one pass over the grid for all of them."""
     rows, cols = lu.shape
     flat = lu.ravel()
     lo = losing.ravel()
-    okf = ok.ravel()
-    count = 0
+    counts = np.zeros(codes.size, np.int64)
     for r in range(rows):
-        inner = 0 < r < rows - 1
         for c in range(cols):
             i = r * cols + c
-            if not (lo[i] and okf[i]):
+            if not lo[i]:
                 continue
-            if inner and 0 < c < cols - 1:  # no bounds to check, no division
-                if (flat[i - cols - 1] == code or flat[i - cols] == code or flat[i - cols + 1] == code
-                        or flat[i - 1] == code or flat[i + 1] == code or flat[i + cols - 1] == code
-                        or flat[i + cols] == code or flat[i + cols + 1] == code):
-                    count += 1
-            elif same_neighbours(flat, i, cols, rows, code) > 0:
-                count += 1
-    return count
+            seen = np.uint64(0)  # the codes among its eight neighbours, as bits
+            for rr in range(max(r - 1, 0), min(r + 2, rows)):
+                for cc in range(max(c - 1, 0), min(c + 2, cols)):
+                    if rr != r or cc != c:
+                        seen |= np.uint64(1) << np.uint64(flat[rr * cols + cc])
+            for j in range(codes.size):
+                if (seen >> np.uint64(codes[j])) & np.uint64(1) and ok[j, r, c]:
+                    counts[j] += 1
+    return counts
