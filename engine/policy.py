@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 from numba import njit
-from scipy.ndimage import distance_transform_edt, minimum_filter
+from scipy.ndimage import minimum_filter
 
 from . import hydrology
 from .distribute import (
@@ -52,7 +52,7 @@ from .distribute import (
 )
 from .landuse import CODES, KEYS
 from .notes import Note
-from .suitability import neighbour_weight
+from .suitability import distance_to, neighbour_weight
 from .water import CHANNEL_KM2, HEAD_FRACTION, MAX_HALF_WIDTH, river_keys
 
 #: For each land use that loses cells, where they most likely go, most likely first.
@@ -234,6 +234,7 @@ def derive_policy(base_lu: np.ndarray, counts: dict[str, int], suit, plan, rng: 
     ``keep``: cells that never change (roads); ``water_order``: a callable giving the cells in
     the order new water takes them (``river_order``), called only when water grows; ``cache``:
     a dict kept across the policy cases of one baseline (what depends on the baseline only)."""
+    cache = {} if cache is None else cache
     base_counts = np.bincount(base_lu.ravel(), minlength=_N).astype(np.int64)
     need = np.zeros(_N, np.int64)  # cells each land use (by code) still has to gain (< 0: lose)
     for k in KEYS:
@@ -258,9 +259,8 @@ def derive_policy(base_lu: np.ndarray, counts: dict[str, int], suit, plan, rng: 
         if absent and mode == "plausible":
             _release_and_place(lu, base_lu, fixed, need, suit, plan, rng, name, notes, only=absent)
         if mode == "plausible":
-            extra = _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra,
-                                {} if cache is None else cache)  # 3. at the edges
-            _nearest(lu, base_lu, fixed, need, suit, plan, name, notes)  # 4. the nearest cells left
+            extra = _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra, cache)  # 3. edges
+            _nearest(lu, base_lu, fixed, need, suit, plan, name, notes, cache)  # 4. the nearest cells left
         _release_and_place(lu, base_lu, fixed, need, suit, plan, rng, name, notes)  # 5. the rest
     assert not need.any() and not (lu == FREE).any(), "every requested cell is placed"
     changes = np.where(lu != base_lu, base_lu * 10 + lu, 0).astype(np.uint8)
@@ -280,16 +280,17 @@ def transitions_of(base_lu: np.ndarray, lu: np.ndarray) -> dict[str, dict[str, i
     return out
 
 
-def _hard_limits(key: str, ch, plan, base_lu: np.ndarray | None = None) -> np.ndarray:
+def _hard_limits(key: str, ch, plan, base_lu: np.ndarray | None = None,
+                 cache: dict | None = None) -> np.ndarray:
     """Cells a land use may never take: artificial surfaces above the tree line, on steep
     ground, or (given the baseline, where it has towns) beyond TOWN_REACH of its towns;
-    forest above the tree line."""
+    forest above the tree line. ``cache``: as derive_policy's."""
     if key == "artificial_surfaces":
         out = (ch.elevation > plan.spec.tree_line) | (ch.slope > ARTIFICIAL_MAX_SLOPE)
         if base_lu is not None:
             town = np.uint8(CODES[key])
             if (base_lu == town).any():
-                out |= _rings(base_lu, town) > TOWN_REACH / plan.cellsize
+                out |= _base_rings(base_lu, town, {} if cache is None else cache) > TOWN_REACH / plan.cellsize
         return out
     if key == "forest":
         return ch.elevation > plan.spec.tree_line
@@ -313,15 +314,19 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
     own = cache["own"]
     keys: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     allowed: dict[str, np.ndarray] = {}
+    free = ~fixed
     for key in KEYS:
         if need[CODES[key]] != 0 or movable[CODES[key]]:
             if ("allowed", key) not in cache:
                 interval = plan.intervals[key]
                 cache["allowed", key] = (eligibility(key, ch, interval, plan.spec.tree_line,
                                                      {"max_distance", "max_height_difference"})
-                                         & ~_hard_limits(key, ch, plan, base_lu))
-            allowed[key] = cache["allowed", key] & ~fixed
+                                         & ~_hard_limits(key, ch, plan, base_lu, cache))
+            allowed[key] = cache["allowed", key] & free
     none = np.zeros(_N, np.int64)
+    regrow = [k for k in allowed if movable[CODES[k]]]  # what chains may displace, in one stack
+    regrow_codes = np.array([CODES[k] for k in regrow], np.uint8)
+    regrow_ok = np.stack([allowed[k] for k in regrow]) if regrow else np.zeros((0, *lu.shape), bool)
     phases = ([(True, chains) for _ in range(ROUNDS) for chains in (False, True)]
               + [(False, False), (False, True), (False, False)])
     stalled = False  # a chain phase at the patches displaced nothing: later rounds would not either
@@ -331,7 +336,7 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
         if touching and stalled:
             continue
         if chains:
-            lim = _regrow_room(lu, base_lu, need, movable, allowed) if extra > 0 else none
+            lim = _regrow_room(lu, base_lu, need, regrow_codes, regrow_ok) if extra > 0 else none
             if not lim.any():
                 stalled = touching
                 continue
@@ -342,22 +347,23 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
             code = CODES[key]
             if key not in keys:
                 if ("key", key) not in cache:
-                    cache["key", key] = _edge_key(key, base_lu, own, suit)
+                    cache["key", key] = _edge_key(key, base_lu, own, suit, cache)
                 grow_key, touch = cache["key", key]
                 near = allowed[key] & touch
                 cells = np.flatnonzero(near.ravel())
-                keys[key] = grow_key, near, cells[_descending(grow_key.ravel()[cells])]
-            grow_key, near, near_cells = keys[key]
+                keys[key] = (grow_key, near, *_without_own(cells[_descending(grow_key.ravel()[cells])],
+                                                           base_lu, code, grow_key))
+            grow_key, near, near_cells, near_next = keys[key]
             room = none
             if chains:
                 room = lim
                 saved, lim[code] = lim[code], 0  # never displaces itself
-            ok, cand = (near, near_cells) if touching else (allowed[key], NO_CELLS)
+            ok, cand, nxt = (near, near_cells, near_next) if touching else (allowed[key], NO_CELLS, NO_KEYS)
             w_nb = float(neighbour_weight(plan.controllers[key]))
             if cand.size or not touching:
                 batch = FRONTIER_FACTOR * int(need[code]) + 256
-                _, extra = _edge_grow(lu, base_lu, np.uint8(code), grow_key, ok, cand, batch, need, room,
-                                      extra, w_nb, CHAIN_PENALTY)
+                _, extra = _edge_grow(lu, base_lu, np.uint8(code), grow_key, ok, cand, nxt, batch, need,
+                                      room, extra, w_nb, CHAIN_PENALTY)
             if chains:
                 lim[code] = saved
         if chains and extra == before:
@@ -366,6 +372,16 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
 
 
 NO_CELLS = np.empty(0, np.int64)
+NO_KEYS = np.empty(0, np.float32)
+
+
+def _without_own(order: np.ndarray, base_lu: np.ndarray, code: int, key: np.ndarray):
+    """``order`` less the land use's own baseline cells (edge growth always passes over them:
+    most of the cells touching its patches), and for each cell left the key of the cell that
+    followed the previous one left in ``order``: what the batch test compared (same choices)."""
+    kept = np.flatnonzero(base_lu.ravel()[order] != code)
+    after = np.concatenate(([0], kept[:-1] + 1)) if kept.size else kept
+    return order[kept], key.ravel()[order[after]]
 
 
 def _descending(values: np.ndarray) -> np.ndarray:
@@ -381,71 +397,100 @@ def _descending(values: np.ndarray) -> np.ndarray:
 FRONTIER_FACTOR = 4
 
 
-def _regrow_room(lu, base_lu, need, movable, allowed) -> np.ndarray:
-    """Per code: how many cells a chain may take from a movable land use, the cells of
-    decreasing land uses on its own frontier that it could regrow on."""
+def _regrow_room(lu, base_lu, need, codes: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """Per code: how many cells a chain may take from a movable land use (``codes``, each
+    with the cells it may take, ``ok``), the cells of decreasing land uses on its own frontier
+    that it could regrow on."""
     losing = (need < 0)[lu] & (lu == base_lu)
     lim = np.zeros(_N, np.int64)
-    for key, ok in allowed.items():
-        code = CODES[key]
-        if movable[code]:
-            lim[code] = min(_frontier_count(lu, losing, ok, np.uint8(code)), int(-need[need < 0].sum()))
+    lim[codes] = np.minimum(_frontier_counts(lu, losing, ok, codes), int(-need[need < 0].sum()))
     return lim
 
 
-def _edge_key(key: str, base_lu: np.ndarray, own: np.ndarray, suit) -> tuple[np.ndarray, np.ndarray]:
+def _edge_key(key: str, base_lu: np.ndarray, own: np.ndarray, suit,
+              cache: dict) -> tuple[np.ndarray, np.ndarray]:
     """Static part of a cell's edge-growth key for ``key`` (see TOUCH_BONUS), and the cells
     touching its baseline patches."""
     code = CODES[key]
-    rings = _rings(base_lu, np.uint8(code))
+    rings = _base_rings(base_lu, np.uint8(code), cache)
     touch = rings < 1.5
     conv = np.zeros(_N, np.float32)
     for src in KEYS:
         if src != key:
             conv[CODES[src]] = CONVERSION_BONUS * (1.0 - CONVERSIONS[src].index(key) / (len(KEYS) - 1))
-    return (suit.static(key) - np.float32(RELEASE_WEIGHT) * own + np.float32(TOUCH_BONUS) * touch
-            - np.float32(RING_PENALTY) * rings + conv[base_lu]).astype(np.float32), touch
+    grow_key = _edge_sum(suit.static(key), own, rings, touch, base_lu, conv, np.float32(RELEASE_WEIGHT),
+                         np.float32(TOUCH_BONUS), np.float32(RING_PENALTY))
+    return grow_key, touch
+
+
+@njit(cache=True)
+def _edge_sum(st, own, rings, touch, base, conv, rw, tb, rp):
+    """st - rw own + tb touch - rp rings + conv[base] in float32, term by term as numpy
+    would, in one pass instead of six."""
+    rows, cols = st.shape
+    out = np.empty((rows, cols), np.float32)
+    for r in range(rows):
+        for c in range(cols):
+            out[r, c] = (st[r, c] - rw * own[r, c] + tb * np.float32(touch[r, c])
+                         - rp * rings[r, c] + conv[base[r, c]])
+    return out
+
+
+def _base_rings(base_lu: np.ndarray, code, cache: dict) -> np.ndarray:
+    """_rings of the baseline, once per code for all the policy cases (read only)."""
+    if ("rings", int(code)) not in cache:
+        cache["rings", int(code)] = _rings(base_lu, np.uint8(code))
+    return cache["rings", int(code)]
 
 
 @njit(cache=True)
 def _rings(lu, code):
     """Distance (cells) of every cell to the nearest cell of ``code``: a two-pass chamfer with
     steps 1 and sqrt 2 (never under the Euclidean distance, at most 8 % over), capped at
-    MAX_RING."""
+    MAX_RING. In float32 throughout (rounding each step is monotone: the same minima as in
+    double), inner cells without bounds tests."""
     rows, cols = lu.shape
+    flat = lu.ravel()
+    one = np.float32(1.0)
     diag = np.float32(np.sqrt(2.0))
-    d = np.full((rows, cols), MAX_RING, np.float32)
+    d = np.full(rows * cols, np.float32(MAX_RING), np.float32)
     for r in range(rows):
+        row = r * cols
         for c in range(cols):
-            if lu[r, c] == code:
-                d[r, c] = 0.0
+            i = row + c
+            if flat[i] == code:
+                d[i] = 0.0
                 continue
-            v = d[r, c]
+            v = d[i]
             if c > 0:
-                v = min(v, d[r, c - 1] + 1.0)
+                v = min(v, d[i - 1] + one)
             if r > 0:
-                v = min(v, d[r - 1, c] + 1.0)
+                u = i - cols
+                v = min(v, d[u] + one)
                 if c > 0:
-                    v = min(v, d[r - 1, c - 1] + diag)
+                    v = min(v, d[u - 1] + diag)
                 if c < cols - 1:
-                    v = min(v, d[r - 1, c + 1] + diag)
-            d[r, c] = v
+                    v = min(v, d[u + 1] + diag)
+            d[i] = v
     for r in range(rows - 1, -1, -1):
+        row = r * cols
         for c in range(cols - 1, -1, -1):
-            v = d[r, c]
+            i = row + c
+            v = d[i]
             if c < cols - 1:
-                v = min(v, d[r, c + 1] + 1.0)
+                v = min(v, d[i + 1] + one)
             if r < rows - 1:
-                v = min(v, d[r + 1, c] + 1.0)
+                w = i + cols
+                v = min(v, d[w] + one)
                 if c > 0:
-                    v = min(v, d[r + 1, c - 1] + diag)
+                    v = min(v, d[w - 1] + diag)
                 if c < cols - 1:
-                    v = min(v, d[r + 1, c + 1] + diag)
-            d[r, c] = v
-    return d
+                    v = min(v, d[w + 1] + diag)
+            d[i] = v
+    return d.reshape(rows, cols)
 
 
-def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[Note]) -> None:
+def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[Note], cache: dict) -> None:
     """What edge growth could not take: the unchanged cells of decreasing land uses nearest to
     each growing land use's patches, the most suitable first at equal distance; beyond the
     hard limits (tree line, slope) only where the decreasing land uses hold nothing else."""
@@ -455,7 +500,7 @@ def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[Note])
         if need[code] <= 0 or key == "water_bodies" or not (lu == code).any():
             continue
         terrain = _hard_limits(key, ch, plan)
-        for limits, beyond in ((_hard_limits(key, ch, plan, base_lu), None),
+        for limits, beyond in ((_hard_limits(key, ch, plan, base_lu, cache), None),
                                (terrain, "the reach of the towns"),
                                (np.zeros_like(terrain), "its hard limits (tree line, slope)")):
             if need[code] <= 0:
@@ -466,7 +511,7 @@ def _nearest(lu, base_lu, fixed, need, suit, plan, name: str, notes: list[Note])
             if beyond and key in ("artificial_surfaces", "forest"):
                 notes.append(Note("note", f"{name}: {key}: {int(need[code])} cells beyond {beyond}: the "
                                           "land uses that decrease hold no other cells"))
-            dist = distance_transform_edt(lu != code).ravel()[cand]
+            dist = distance_to(lu != code).ravel()[cand]
             order = cand[np.lexsort((-suit.static(key).ravel()[cand], np.round(dist)))]
             _take_ranked(lu, base_lu, fixed, order, np.uint8(code), need, np.zeros(_N, np.int64), 0)
 
@@ -531,15 +576,16 @@ def _take_ranked(lu, base, fixed, order, code, need, room, extra):
 
 
 @njit(cache=True)
-def _edge_grow(lu, base, code, key, eligible, cand, batch, need, room, extra, w_nb, penalty):
+def _edge_grow(lu, base, code, key, eligible, cand, cand_next, batch, need, room, extra, w_nb, penalty):
     """Grow ``code`` from its cells on the map into eligible, unchanged neighbouring cells,
     the best key first (``key`` + ``w_nb`` per same-use neighbour, less ``penalty`` for a
     cell that starts a chain), while it needs cells. ``cand``: the cells its frontier starts
     among, best static key first, queued ``batch`` at a time (empty: every cell next to its
-    cells, at once). A cell of a decreasing land use is taken outright;
-    one of another land use with ``room`` left (per code) costs a cell of it and of the chain
-    budget ``extra`` and leaves its land use a cell to regrow. Returns (cells taken, budget
-    left)."""
+    cells, at once); the next batch is queued when the queue's best falls below
+    ``cand_next[i]``, i the next of ``cand`` (see ``_without_own``). A cell of a decreasing
+    land use is taken outright; one of another land use with ``room`` left (per code) costs a
+    cell of it and of the chain budget ``extra`` and leaves its land use a cell to regrow.
+    Returns (cells taken, budget left)."""
     rows, cols = lu.shape
     flat = lu.ravel()
     bf = base.ravel()
@@ -570,7 +616,7 @@ def _edge_grow(lu, base, code, key, eligible, cand, batch, need, room, extra, w_
                         heapq.heappush(heap, (-(kf[nb] + w_nb * m), np.int64(nb)))
     placed = 0
     while need[code] > 0:
-        if nxt < cand.size and (len(heap) == 0 or -heap[0][0] < kf[cand[nxt]]):
+        if nxt < cand.size and (len(heap) == 0 or -heap[0][0] < cand_next[nxt]):
             queued = 0
             while nxt < cand.size and queued < batch:
                 cell = cand[nxt]
@@ -623,14 +669,24 @@ def _edge_grow(lu, base, code, key, eligible, cand, batch, need, room, extra, w_
 
 
 @njit(cache=True)
-def _frontier_count(lu, losing, ok, code):
-    """Cells of ``losing`` and ``ok`` with a neighbour of ``code``."""
+def _frontier_counts(lu, losing, ok, codes):
+    """For each of ``codes`` (< 64): the cells of ``losing`` and its ``ok`` layer with a
+    neighbour of that code; one pass over the grid for all of them."""
     rows, cols = lu.shape
     flat = lu.ravel()
     lo = losing.ravel()
-    okf = ok.ravel()
-    count = 0
-    for cell in range(flat.size):
-        if lo[cell] and okf[cell] and same_neighbours(flat, cell, cols, rows, code) > 0:
-            count += 1
-    return count
+    counts = np.zeros(codes.size, np.int64)
+    for r in range(rows):
+        for c in range(cols):
+            i = r * cols + c
+            if not lo[i]:
+                continue
+            seen = np.uint64(0)  # the codes among its eight neighbours, as bits
+            for rr in range(max(r - 1, 0), min(r + 2, rows)):
+                for cc in range(max(c - 1, 0), min(c + 2, cols)):
+                    if rr != r or cc != c:
+                        seen |= np.uint64(1) << np.uint64(flat[rr * cols + cc])
+            for j in range(codes.size):
+                if (seen >> np.uint64(codes[j])) & np.uint64(1) and ok[j, r, c]:
+                    counts[j] += 1
+    return counts
