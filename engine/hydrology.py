@@ -21,18 +21,46 @@ SQRT2 = np.sqrt(2.0)
 
 
 @njit(cache=True)
-def d8_receivers(z, cellsize, rec, dist, rho):
+def _offsets(cols):
+    """Flat offsets of the 8 neighbours in the order of _DR, _DC (ascending index)."""
+    off = np.empty(8, np.int64)
+    for k in range(8):
+        off[k] = _DR[k] * cols + _DC[k]
+    return off
+
+
+@njit(cache=True)
+def _inner(i, rows, cols):
+    """(row, col, whether all 8 neighbours lie in the grid) of flat index ``i``."""
+    r = i // cols
+    c = i - r * cols
+    return r, c, r > 0 and c > 0 and r < rows - 1 and c < cols - 1
+
+
+@njit(cache=True)
+def _steeper(d, j, dg, drop, best, diag):
+    """(drop, receiver, diagonal) after looking at neighbour ``j``: the first steepest wins."""
+    if d > drop:
+        return d, j, dg
+    return drop, best, diag
+
+
+@njit(cache=True)
+def d8_receivers(z, cellsize, rec, dist, rho, order):
     """Steepest-descent receiver of every cell (flat index, into ``rec``) and the distance to
-    it (m, into ``dist``; 0 for an outlet or pit).
+    it (m, into ``dist``; 0 for an outlet or pit); the roots (cells that are their own
+    receiver) in index order at the head of ``order``, their number returned.
 
     ``rho`` (uniform [0, 1) per cell, or empty): Rho8 (Fairfield & Leymarie 1991), the drop
     to a diagonal neighbour is divided by 2 - rho instead of sqrt 2, so that flow paths on
     smooth slopes do not run in straight lines along the eight directions (their mean
-    direction is the slope's); the distance kept is the true one."""
+    direction is the slope's); the distance kept is the true one. Inner cells skip the
+    bounds checks (same neighbours, same order: same result)."""
     rows, cols = z.shape
     zf = z.ravel()
     inv_d = 1.0 / SQRT2
     use_rho = rho.size == zf.size
+    roots = 0
     for r in range(rows):
         for c in range(cols):
             i = r * cols + c
@@ -42,67 +70,123 @@ def d8_receivers(z, cellsize, rec, dist, rho):
             best = i
             drop = 0.0
             diag = False
-            for k in range(8):
-                rr = r + _DR[k]
-                cc = c + _DC[k]
-                if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
-                    continue
-                j = rr * cols + cc
-                d = zi - zf[j]
-                if _DIAG[k]:
-                    d *= inv_d
-                if d > drop:
-                    drop = d
-                    best = j
-                    diag = _DIAG[k]
+            if r > 0 and c > 0 and r < rows - 1 and c < cols - 1:  # unrolled, in _DR/_DC order
+                a = i - cols
+                b = i + cols
+                drop, best, diag = _steeper(np.float64(zi - zf[a - 1]) * inv_d, a - 1, True, drop, best, diag)
+                drop, best, diag = _steeper(np.float64(zi - zf[a]), a, False, drop, best, diag)
+                drop, best, diag = _steeper(np.float64(zi - zf[a + 1]) * inv_d, a + 1, True, drop, best, diag)
+                drop, best, diag = _steeper(np.float64(zi - zf[i - 1]), i - 1, False, drop, best, diag)
+                drop, best, diag = _steeper(np.float64(zi - zf[i + 1]), i + 1, False, drop, best, diag)
+                drop, best, diag = _steeper(np.float64(zi - zf[b - 1]) * inv_d, b - 1, True, drop, best, diag)
+                drop, best, diag = _steeper(np.float64(zi - zf[b]), b, False, drop, best, diag)
+                drop, best, diag = _steeper(np.float64(zi - zf[b + 1]) * inv_d, b + 1, True, drop, best, diag)
+            else:
+                for k in range(8):
+                    rr = r + _DR[k]
+                    cc = c + _DC[k]
+                    if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
+                        continue
+                    j = rr * cols + cc
+                    d = zi - zf[j]
+                    if _DIAG[k]:
+                        d *= inv_d
+                    if d > drop:
+                        drop = d
+                        best = j
+                        diag = _DIAG[k]
             rec[i] = best
-            dist[i] = 0.0 if best == i else (cellsize * SQRT2 if diag else cellsize)
-
-
-@njit(cache=True)
-def receiver_order(rec, order):
-    """Fill ``order`` with every cell after its receiver (roots first); returns the number of
-    roots (outlets and pits). Donor lists in CSR form, then breadth first from the roots."""
-    n = rec.size
-    count = np.zeros(n + 1, np.int32)
-    for i in range(n):
-        if rec[i] != i:
-            count[rec[i] + 1] += 1
-    for i in range(n):
-        count[i + 1] += count[i]
-    donors = np.empty(max(count[n], 1), np.int32)
-    fill = count[:n].copy()
-    for i in range(n):
-        r = rec[i]
-        if r != i:
-            donors[fill[r]] = i
-            fill[r] += 1
-    head = 0
-    for i in range(n):
-        if rec[i] == i:
-            order[head] = i
-            head += 1
-    roots = head
-    k = 0
-    while k < head:
-        i = order[k]
-        for j in range(count[i], count[i + 1]):
-            order[head] = donors[j]
-            head += 1
-        k += 1
+            if best == i:
+                dist[i] = 0.0
+                order[roots] = i
+                roots += 1
+            else:
+                dist[i] = cellsize * SQRT2 if diag else cellsize
     return roots
 
 
 @njit(cache=True)
-def drainage_area(rec, order, cell_area):
-    """Area (m²) draining through each cell, itself included."""
-    area = np.full(rec.size, cell_area)
+def receiver_order(rec, order, roots, rows, cols):
+    """Complete ``order`` (its first ``roots`` entries: the roots, in index order) with every
+    cell after its receiver: breadth first, each cell's donors (the neighbours that drain to
+    it, D8 receivers being neighbours) in index order."""
+    off = _offsets(cols)
+    head = roots
+    k = 0
+    while k < head:
+        i = order[k]
+        k += 1
+        r, c, inner = _inner(i, rows, cols)
+        for q in range(8):
+            if inner:
+                j = i + off[q]
+            else:
+                rr = r + _DR[q]
+                cc = c + _DC[q]
+                if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
+                    continue
+                j = rr * cols + cc
+            if rec[j] == i:
+                order[head] = j
+                head += 1
+
+
+@njit(cache=True)
+def drainage_area(rec, order, area):
+    """Area (m²) draining through each cell, itself included, in place (``area`` holds each
+    cell's own area)."""
     for k in range(order.size - 1, -1, -1):
         i = order[k]
         r = rec[i]
         if r != i:
             area[r] += area[i]
-    return area
+
+
+@njit(cache=True)
+def route(z, cellsize, rho, rec, dist, order, area):
+    """Receivers, distances, the receiver order and drainage area in one call; the roots."""
+    rows, cols = z.shape
+    roots = d8_receivers(z, cellsize, rec, dist, rho, order)
+    receiver_order(rec, order, roots, rows, cols)
+    area[:] = cellsize * cellsize
+    drainage_area(rec, order, area)
+    return roots
+
+
+@njit(cache=True)
+def route_downstream(z, cellsize, rho, rec, dist, order, area, donors):
+    """``route`` with another receiver order, cheaper and kinder to the cache (erode's): Kahn's,
+    from each cell without donors (in index order) down its flow path as far as every donor
+    of the next cell is done, accumulating the area on the way; ``order`` is that sequence
+    backwards (every cell after its receiver). Drainage area is the same (sums of whole
+    cells' areas are exact in any order), and so is whatever the receiver tree gives
+    cell by cell in receiver order (stream power, drain_along). ``donors``: int32 work array."""
+    n = rec.size
+    roots = d8_receivers(z, cellsize, rec, dist, rho, order)
+    donors[:] = 0
+    for i in range(n):
+        r = rec[i]
+        if r != i:
+            donors[r] += 1
+    area[:] = cellsize * cellsize
+    t = n - 1
+    for i in range(n):
+        if donors[i] != 0:
+            continue
+        j = i
+        while True:
+            donors[j] = -1
+            order[t] = j
+            t -= 1
+            r = rec[j]
+            if r == j:
+                break
+            area[r] += area[j]
+            donors[r] -= 1
+            if donors[r] != 0:
+                break
+            j = r
+    return roots
 
 
 NO_RHO = np.empty(0, np.float32)
@@ -112,14 +196,27 @@ class Flow:
     """D8 flow of a DEM: receivers, distances, the receiver order and drainage area (m²)."""
 
     def __init__(self, dem: np.ndarray, cellsize: float, rho: np.ndarray | None = None):
-        self.shape = dem.shape
-        n = dem.size
+        self._alloc(dem.shape)
+        self.roots = route(
+            dem, float(cellsize), NO_RHO if rho is None else rho,
+            self.receivers, self.distance, self.order, self.area,
+        )
+
+    @classmethod
+    def empty(cls, shape: tuple[int, int]) -> Flow:
+        """Its arrays, to be filled by ``route`` (erode reuses them step after step)."""
+        flow = cls.__new__(cls)
+        flow._alloc(shape)
+        flow.roots = 0
+        return flow
+
+    def _alloc(self, shape):
+        n = shape[0] * shape[1]
+        self.shape = tuple(shape)
         self.receivers = np.empty(n, np.int32)
         self.distance = np.empty(n, np.float32)
-        d8_receivers(dem, float(cellsize), self.receivers, self.distance, NO_RHO if rho is None else rho)
         self.order = np.empty(n, np.int32)
-        self.roots = receiver_order(self.receivers, self.order)
-        self.area = drainage_area(self.receivers, self.order, float(cellsize) ** 2)
+        self.area = np.empty(n, np.float64)
 
 
 # --- depressions ----------------------------------------------------------------------------
@@ -268,29 +365,48 @@ def drain_along(z, rec, order):
 
 
 @njit(cache=True)
+def _diffused(z, r0, r, r1, c0, c, c1, kappa):
+    a = 4.0 / 6.0
+    b = 1.0 / 6.0
+    lap = (
+        a * (z[r0, c] + z[r1, c] + z[r, c0] + z[r, c1])
+        + b * (z[r0, c0] + z[r0, c1] + z[r1, c0] + z[r1, c1])
+        - (4.0 * a + 4.0 * b) * z[r, c]
+    )
+    return z[r, c] + kappa * lap
+
+
+@njit(cache=True)
 def diffuse(z, kappa, out, edges):
     """One explicit step of linear diffusion (9-point Laplacian, isotropic to second order:
     no preference for axes or diagonals), ``kappa`` = D dt / dx² <= 0.15. ``edges``: the
     border is smoothed too (mirrored neighbours), else it keeps its values (base levels)."""
     rows, cols = z.shape
-    a = 4.0 / 6.0
-    b = 1.0 / 6.0
     for r in range(rows):
         r0 = r - 1 if r > 0 else 1
         r1 = r + 1 if r < rows - 1 else rows - 2
-        border = r == 0 or r == rows - 1
-        for c in range(cols):
-            if not edges and (border or c == 0 or c == cols - 1):
-                out[r, c] = z[r, c]
-                continue
-            c0 = c - 1 if c > 0 else 1
-            c1 = c + 1 if c < cols - 1 else cols - 2
-            lap = (
-                a * (z[r0, c] + z[r1, c] + z[r, c0] + z[r, c1])
-                + b * (z[r0, c0] + z[r0, c1] + z[r1, c0] + z[r1, c1])
-                - (4.0 * a + 4.0 * b) * z[r, c]
-            )
-            out[r, c] = z[r, c] + kappa * lap
+        if not edges and (r == 0 or r == rows - 1):
+            out[r, :] = z[r, :]
+            continue
+        if edges:
+            out[r, 0] = _diffused(z, r0, r, r1, 1, 0, 1, kappa)
+            out[r, cols - 1] = _diffused(z, r0, r, r1, cols - 2, cols - 1, cols - 2, kappa)
+        else:
+            out[r, 0] = z[r, 0]
+            out[r, cols - 1] = z[r, cols - 1]
+        for c in range(1, cols - 1):
+            out[r, c] = _diffused(z, r0, r, r1, c - 1, c, c + 1, kappa)
+
+
+@njit(cache=True)
+def diffuse_passes(z, kappa, passes, tmp, edges):
+    """``passes`` steps of ``diffuse`` on ``z`` in place, ``tmp`` (same shape) the other buffer."""
+    src, dst = z, tmp
+    for _ in range(passes):
+        diffuse(src, kappa, dst, edges)
+        src, dst = dst, src
+    if passes % 2 == 1:
+        z[:] = tmp
 
 
 FILL_BUCKETS = 1 << 16
@@ -328,6 +444,7 @@ def fill_drained(z):
     nxt = np.empty(n, np.int32)
     seen = np.zeros(n, np.bool_)
     pit = np.empty(n, np.int32)
+    off = _offsets(cols)
     starts = edge_cells(rows, cols)
     for k in range(starts.size):
         i = starts[k]
@@ -350,14 +467,16 @@ def fill_drained(z):
             ph += 1
             level = zf[cur]
             up = np.nextafter(level, np.float32(np.inf))
-            r = cur // cols
-            c = cur - r * cols
+            r, c, inner = _inner(cur, rows, cols)
             for k in range(8):
-                rr = r + _DR[k]
-                cc = c + _DC[k]
-                if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
-                    continue
-                j = rr * cols + cc
+                if inner:
+                    j = cur + off[k]
+                else:
+                    rr = r + _DR[k]
+                    cc = c + _DC[k]
+                    if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
+                        continue
+                    j = rr * cols + cc
                 if seen[j]:
                     continue
                 seen[j] = True
@@ -392,6 +511,7 @@ def breach_drained(z, fill_fraction):
     nxt = np.empty(n, np.int32)
     parent = np.full(n, -1, np.int32)
     seen = np.zeros(n, np.bool_)
+    off = _offsets(cols)
     for r in range(rows):
         for c in range(cols):
             if r == 0 or c == 0 or r == rows - 1 or c == cols - 1:
@@ -407,14 +527,16 @@ def breach_drained(z, fill_fraction):
             b += 1
             continue
         head[b] = nxt[cur]
-        r = cur // cols
-        c = cur - r * cols
+        r, c, inner = _inner(cur, rows, cols)
         for k in range(8):
-            rr = r + _DR[k]
-            cc = c + _DC[k]
-            if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
-                continue
-            j = rr * cols + cc
+            if inner:
+                j = cur + off[k]
+            else:
+                rr = r + _DR[k]
+                cc = c + _DC[k]
+                if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
+                    continue
+                j = rr * cols + cc
             if seen[j]:
                 continue
             seen[j] = True
@@ -448,20 +570,31 @@ def erode(
     """FastScape on ``z`` (float32, in place): fill to drained, then ``steps`` times: Rho8
     receivers, drainage area, an implicit stream-power step, hillslope diffusion
     (``diffusion`` = D dt, m²) and the pits smoothing made filled along the receivers. Edge
-    cells are base levels. Returns the last flow (every cell above its receiver)."""
+    cells are base levels. Returns the last flow (every cell above its receiver; its order is
+    route_downstream's, not Flow's breadth-first one)."""
     fill_drained(z)
     kappa_total = diffusion / cellsize**2
     passes = max(1, int(np.ceil(kappa_total / MAX_KAPPA)))
+    flow = Flow.empty(z.shape)
     tmp = np.empty_like(z)
-    flow = None
+    donors = np.empty(z.size, np.int32)
     for _ in range(steps):
-        flow = Flow(z, cellsize, rng.random(z.size, dtype=np.float32))
-        stream_power_step(z, flow.receivers, flow.distance, flow.order, flow.area, k_dt, m)
-        for _ in range(passes):
-            diffuse(z, kappa_total / passes, tmp, False)
-            z[:] = tmp
-        drain_along(z, flow.receivers, flow.order)
+        flow.roots = _erode_step(
+            z, float(cellsize), rng.random(z.size, dtype=np.float32), k_dt, m, kappa_total / passes, passes,
+            flow.receivers, flow.distance, flow.order, flow.area, tmp, donors,
+        )
     return flow
+
+
+@njit(cache=True)
+def _erode_step(z, cellsize, rho, k_dt, m, kappa, passes, rec, dist, order, area, tmp, donors):
+    """One FastScape step in one call (no arrays allocated): route, stream power, diffusion,
+    drain along the receivers."""
+    roots = route_downstream(z, cellsize, rho, rec, dist, order, area, donors)
+    stream_power_step(z, rec, dist, order, area, k_dt, m)
+    diffuse_passes(z, kappa, passes, tmp, False)
+    drain_along(z, rec, order)
+    return roots
 
 
 MAX_KAPPA = 0.15  # D dt / dx² per explicit diffusion pass (stable below 0.375 for this stencil)
