@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
-from scipy.ndimage import gaussian_filter, laplace, uniform_filter
+from scipy.ndimage import gaussian_filter, laplace
 
 from . import hydrology
 from .notes import Note
@@ -409,19 +409,65 @@ def conditioned_surface(
 
 
 def _relax(z: np.ndarray, passes: int) -> None:
-    tmp = np.empty_like(z)
-    for _ in range(passes):
-        hydrology.diffuse(z, RELAX_KAPPA, tmp, True)
-        z[:] = tmp
+    hydrology.diffuse_passes(z, RELAX_KAPPA, passes, np.empty_like(z), True)
 
 
 def _smooth(z: np.ndarray, sigma_cells: float) -> np.ndarray:
-    """Gaussian-like smoothing in O(n) whatever its width: three box filters."""
+    """Gaussian-like smoothing in O(n) whatever its width: three box filters (each what
+    scipy.ndimage.uniform_filter(mode="nearest") gives, bit for bit, at twice its speed)."""
     w = max(1, int(round(np.sqrt(4.0 * sigma_cells**2 + 1.0))))  # 3 boxes of w: variance 3 (w² - 1) / 12
-    out = z.astype(np.float32)
+    return _box3(z.astype(np.float32), w)
+
+
+@njit(cache=True)
+def _box3(out, w):
+    tmp = np.empty_like(out)
     for _ in range(3):
-        out = uniform_filter(out, w, mode="nearest")
+        _box_cols(out, w, tmp)
+        _box_rows(tmp, w, out)
     return out
+
+
+@njit(cache=True)
+def _box_cols(z, w, out):
+    """uniform_filter1d(z, w, axis=0, mode="nearest") into ``out`` (float32) with scipy's
+    arithmetic: a running float64 sum over the edge-extended line, divided by w. All columns
+    at once, row after row."""
+    rows, cols = z.shape
+    size1 = w // 2
+    tmp = np.zeros(cols)
+    for k in range(w):
+        src = min(max(k - size1, 0), rows - 1)
+        for c in range(cols):
+            tmp[c] += z[src, c]
+    for c in range(cols):
+        out[0, c] = tmp[c] / w
+    for r in range(1, rows):
+        a = min(max(r + w - 1 - size1, 0), rows - 1)
+        b = min(max(r - 1 - size1, 0), rows - 1)
+        for c in range(cols):
+            tmp[c] += np.float64(z[a, c]) - np.float64(z[b, c])
+            out[r, c] = tmp[c] / w
+
+
+@njit(cache=True)
+def _box_rows(z, w, out):
+    """The same along axis 1, all rows at once, column after column."""
+    rows, cols = z.shape
+    size1 = w // 2
+    tmp = np.zeros(rows)
+    for k in range(w):
+        src = min(max(k - size1, 0), cols - 1)
+        for r in range(rows):
+            tmp[r] += z[r, src]
+    for r in range(rows):
+        out[r, 0] = tmp[r] / w
+    for c in range(1, cols):
+        a = min(max(c + w - 1 - size1, 0), cols - 1)
+        b = min(max(c - 1 - size1, 0), cols - 1)
+        for r in range(rows):
+            tmp[r] += np.float64(z[r, a]) - np.float64(z[r, b])
+            out[r, c] = tmp[r] / w
 
 
 def _fit_relief(
@@ -448,10 +494,11 @@ def _fit_relief(
         target = np.degrees(
             np.arctan(RELIEF_SLOPE * 2.0 ** (1.0 - roughness) * relief / min(side, REFERENCE_TILE))
         )
+        s = np.sort(s)
         return (
-            np.median(s) <= min(target, MAX_MEDIAN_SLOPE)
-            and np.percentile(s, 90) <= MAX_P90_SLOPE
-            and np.mean(s > STEEP_SLOPE) <= MAX_STEEP_SHARE
+            _median(s) <= min(target, MAX_MEDIAN_SLOPE)
+            and _percentile(s, 90) <= MAX_P90_SLOPE
+            and np.count_nonzero(s > STEEP_SLOPE) / s.size <= MAX_STEEP_SHARE
         )
 
     t = search.transition(1.0, shares, side, t0) if empty.any() else 0.0
@@ -492,6 +539,7 @@ class _Search:
         self.v9 = (valleys / stretch).ravel()[idx]
         self.s9 = (small / stretch).ravel()[idx]
         self.cellsize = cellsize
+        self.targets = {}  # transition share -> class_targets (the shares do not change)
 
     def blend(self, q: float) -> np.ndarray:
         w = SMALL_VALLEYS * max(1.0, q)
@@ -501,7 +549,9 @@ class _Search:
         """(mapped heights, slopes in deg) of the sample cells for valley scale q and transition t."""
         u9 = self.t9 + q * self.v9 + SMALL_VALLEYS * max(1.0, q) * self.s9
         centre = np.sort(u9[:, 4])
-        targets, _ = class_targets(shares, t)
+        if t not in self.targets:
+            self.targets[t] = class_targets(shares, t)[0]
+        targets = self.targets[t]
         xs, ys = _knots(centre, float(centre[0]), float(centre[-1]), targets, side)
         return _sample_slopes(u9, xs, ys, self.cellsize)
 
@@ -515,7 +565,7 @@ class _Search:
             z, s = self.slopes(q, shares, t, side)
             for lo, hi in bands:
                 band = (z >= lo) & (z < hi)
-                if band.sum() > 10 and np.median(s[band]) > TRANSITION_SLOPE:
+                if band.sum() > 10 and _median(np.sort(s[band])) > TRANSITION_SLOPE:
                     return False
             return True
 
@@ -528,6 +578,23 @@ class _Search:
                 lo = t
             t = 0.5 * (lo + hi)
         return hi
+
+
+def _median(s: np.ndarray) -> float:
+    """np.median of sorted ``s``, bit for bit, without its overhead."""
+    h = s.size // 2
+    return float(s[h]) if s.size % 2 else (float(s[h - 1]) + float(s[h])) / 2.0
+
+
+def _percentile(s: np.ndarray, q: float) -> float:
+    """np.percentile(s, q) (method "linear") of sorted ``s``, bit for bit (numpy's lerp)."""
+    v = (s.size - 1) * (q / 100)
+    if v >= s.size - 1:
+        return float(s[-1])
+    k = int(np.floor(v))
+    g = v - k
+    a, b = float(s[k]), float(s[k + 1])
+    return b - (b - a) * (1 - g) if g >= 0.5 else a + (b - a) * g
 
 
 @njit(cache=True)
@@ -587,13 +654,19 @@ def _texture(dem: np.ndarray, lattice: np.ndarray, rng: np.random.Generator) -> 
     k = (dem.shape[0] - 1) // (lattice.shape[0] - 1)
     if k > 1:
         curv = gaussian_filter(np.abs(laplace(lattice)), 1.0, mode="nearest").astype(np.float32)
-        amp = np.repeat(np.repeat(curv * np.float32(TEXTURE), k, 0), k, 1)[: dem.shape[0], : dem.shape[1]]
-        dem += amp * (rng.random(dem.shape, dtype=np.float32) * np.float32(2.0) - np.float32(1.0))
-    tmp = np.empty_like(dem)
-    for _ in range(FINAL_PASSES):
-        hydrology.diffuse(dem, FINAL_KAPPA, tmp, True)
-        dem[:] = tmp
+        _add_noise(dem, curv * np.float32(TEXTURE), k, rng.random(dem.shape, dtype=np.float32))
+    hydrology.diffuse_passes(dem, FINAL_KAPPA, FINAL_PASSES, np.empty_like(dem), True)
     hydrology.fill_drained(dem)
+
+
+@njit(cache=True)
+def _add_noise(dem, amp, k, u):
+    """dem += amp (one value per k x k block) * (2 u - 1), in float32."""
+    two = np.float32(2.0)
+    one = np.float32(1.0)
+    for y in range(dem.shape[0]):
+        for x in range(dem.shape[1]):
+            dem[y, x] += amp[y // k, x // k] * (u[y, x] * two - one)
 
 
 # --- the class remap ------------------------------------------------------------------------
