@@ -38,14 +38,6 @@ def _inner(i, rows, cols):
 
 
 @njit(cache=True)
-def _steeper(d, j, dg, drop, best, diag):
-    """(drop, receiver, diagonal) after looking at neighbour ``j``: the first steepest wins."""
-    if d > drop:
-        return d, j, dg
-    return drop, best, diag
-
-
-@njit(cache=True)
 def d8_receivers(z, cellsize, rec, dist, rho, order):
     """Steepest-descent receiver of every cell (flat index, into ``rec``) and the distance to
     it (m, into ``dist``; 0 for an outlet or pit); the roots (cells that are their own
@@ -54,55 +46,113 @@ def d8_receivers(z, cellsize, rec, dist, rho, order):
     ``rho`` (uniform [0, 1) per cell, or empty): Rho8 (Fairfield & Leymarie 1991), the drop
     to a diagonal neighbour is divided by 2 - rho instead of sqrt 2, so that flow paths on
     smooth slopes do not run in straight lines along the eight directions (their mean
-    direction is the slope's); the distance kept is the true one. Inner cells skip the
-    bounds checks (same neighbours, same order: same result)."""
+    direction is the slope's); the distance kept is the true one. Row by row: the inner
+    cells without branches (SIMD), the two border cells with bounds checks."""
     rows, cols = z.shape
     zf = z.ravel()
-    inv_d = 1.0 / SQRT2
     use_rho = rho.size == zf.size
+    inv = np.full(cols, 1.0 / SQRT2)
     roots = 0
     for r in range(rows):
+        base = r * cols
+        if use_rho:
+            for c in range(cols):
+                inv[c] = 1.0 / (2.0 - rho[base + c])
+        inner = r > 0 and r < rows - 1
+        if inner:
+            _inner_receivers(
+                z[r - 1], z[r], z[r + 1], inv, float(cellsize),
+                rec[base : base + cols], dist[base : base + cols], base,
+            )
         for c in range(cols):
-            i = r * cols + c
-            zi = zf[i]
-            if use_rho:
-                inv_d = 1.0 / (2.0 - rho[i])
-            best = i
-            drop = 0.0
-            diag = False
-            if r > 0 and c > 0 and r < rows - 1 and c < cols - 1:  # unrolled, in _DR/_DC order
-                a = i - cols
-                b = i + cols
-                drop, best, diag = _steeper(np.float64(zi - zf[a - 1]) * inv_d, a - 1, True, drop, best, diag)
-                drop, best, diag = _steeper(np.float64(zi - zf[a]), a, False, drop, best, diag)
-                drop, best, diag = _steeper(np.float64(zi - zf[a + 1]) * inv_d, a + 1, True, drop, best, diag)
-                drop, best, diag = _steeper(np.float64(zi - zf[i - 1]), i - 1, False, drop, best, diag)
-                drop, best, diag = _steeper(np.float64(zi - zf[i + 1]), i + 1, False, drop, best, diag)
-                drop, best, diag = _steeper(np.float64(zi - zf[b - 1]) * inv_d, b - 1, True, drop, best, diag)
-                drop, best, diag = _steeper(np.float64(zi - zf[b]), b, False, drop, best, diag)
-                drop, best, diag = _steeper(np.float64(zi - zf[b + 1]) * inv_d, b + 1, True, drop, best, diag)
-            else:
-                for k in range(8):
-                    rr = r + _DR[k]
-                    cc = c + _DC[k]
-                    if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
-                        continue
-                    j = rr * cols + cc
-                    d = zi - zf[j]
-                    if _DIAG[k]:
-                        d *= inv_d
-                    if d > drop:
-                        drop = d
-                        best = j
-                        diag = _DIAG[k]
-            rec[i] = best
-            if best == i:
-                dist[i] = 0.0
+            if inner and c > 0 and c < cols - 1:
+                continue
+            _edge_receiver(zf, r, c, rows, cols, inv[c], cellsize, rec, dist)
+        for i in range(base, base + cols):
+            if rec[i] == i:
                 order[roots] = i
                 roots += 1
-            else:
-                dist[i] = cellsize * SQRT2 if diag else cellsize
     return roots
+
+
+@njit(cache=True)
+def _inner_receivers(up, mid, dn, inv, cellsize, rec, dist, base):
+    """Receivers of one row's inner cells (``mid``; ``up``, ``dn``: the rows above and below;
+    ``rec``, ``dist``: the row's slices): the first steepest of the 8 neighbours in _DR/_DC
+    order, by selects only on row slices (so that the loop vectorises)."""
+    cols = mid.size
+    cd = cellsize * SQRT2
+    for c in range(1, cols - 1):
+        zi = mid[c]
+        inv_d = inv[c]
+        drop = 0.0
+        off = 0
+        dd = 0.0
+        d = np.float64(zi - up[c - 1]) * inv_d
+        g = d > drop
+        off = -cols - 1 if g else off
+        dd = cd if g else dd
+        drop = d if g else drop
+        d = np.float64(zi - up[c])
+        g = d > drop
+        off = -cols if g else off
+        dd = cellsize if g else dd
+        drop = d if g else drop
+        d = np.float64(zi - up[c + 1]) * inv_d
+        g = d > drop
+        off = -cols + 1 if g else off
+        dd = cd if g else dd
+        drop = d if g else drop
+        d = np.float64(zi - mid[c - 1])
+        g = d > drop
+        off = -1 if g else off
+        dd = cellsize if g else dd
+        drop = d if g else drop
+        d = np.float64(zi - mid[c + 1])
+        g = d > drop
+        off = 1 if g else off
+        dd = cellsize if g else dd
+        drop = d if g else drop
+        d = np.float64(zi - dn[c - 1]) * inv_d
+        g = d > drop
+        off = cols - 1 if g else off
+        dd = cd if g else dd
+        drop = d if g else drop
+        d = np.float64(zi - dn[c])
+        g = d > drop
+        off = cols if g else off
+        dd = cellsize if g else dd
+        drop = d if g else drop
+        d = np.float64(zi - dn[c + 1]) * inv_d
+        g = d > drop
+        off = cols + 1 if g else off
+        dd = cd if g else dd
+        rec[c] = base + c + off
+        dist[c] = dd
+
+
+@njit(cache=True)
+def _edge_receiver(zf, r, c, rows, cols, inv_d, cellsize, rec, dist):
+    i = r * cols + c
+    zi = zf[i]
+    best = i
+    drop = 0.0
+    diag = False
+    for k in range(8):
+        rr = r + _DR[k]
+        cc = c + _DC[k]
+        if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
+            continue
+        j = rr * cols + cc
+        d = zi - zf[j]
+        if _DIAG[k]:
+            d *= inv_d
+        if d > drop:
+            drop = d
+            best = j
+            diag = _DIAG[k]
+    rec[i] = best
+    dist[i] = 0.0 if best == i else (cellsize * SQRT2 if diag else cellsize)
 
 
 @njit(cache=True)
