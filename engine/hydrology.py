@@ -17,6 +17,7 @@ from numba import njit
 _DR = np.array([-1, -1, -1, 0, 0, 1, 1, 1], np.int64)
 _DC = np.array([-1, 0, 1, -1, 1, -1, 0, 1], np.int64)
 _DIAG = np.array([1, 0, 1, 0, 0, 1, 0, 1], np.bool_)
+NO_DONORS = np.empty(0, np.int32)
 SQRT2 = np.sqrt(2.0)
 
 
@@ -38,7 +39,7 @@ def _inner(i, rows, cols):
 
 
 @njit(cache=True)
-def d8_receivers(z, cellsize, rec, dist, rho, order):
+def d8_receivers(z, cellsize, rec, dist, rho, order, donors=NO_DONORS):
     """Steepest-descent receiver of every cell (flat index, into ``rec``) and the distance to
     it (m, into ``dist``; 0 for an outlet or pit); the roots (cells that are their own
     receiver) in index order at the head of ``order``, their number returned.
@@ -47,9 +48,11 @@ def d8_receivers(z, cellsize, rec, dist, rho, order):
     to a diagonal neighbour is divided by 2 - rho instead of sqrt 2, so that flow paths on
     smooth slopes do not run in straight lines along the eight directions (their mean
     direction is the slope's); the distance kept is the true one. Row by row: the inner
-    cells without branches (SIMD), the two border cells with bounds checks."""
+    cells without branches (SIMD), the two border cells with bounds checks. ``donors`` (int32
+    zeros, or empty): each cell's number of donors added to it."""
     rows, cols = z.shape
     zf = z.ravel()
+    count = donors.size == zf.size
     use_rho = rho.size == zf.size
     inv = np.full(cols, 1.0 / SQRT2)
     roots = 0
@@ -72,6 +75,8 @@ def d8_receivers(z, cellsize, rec, dist, rho, order):
             if rec[i] == i:
                 order[roots] = i
                 roots += 1
+            elif count:
+                donors[rec[i]] += 1
     return roots
 
 
@@ -212,12 +217,8 @@ def route_downstream(z, cellsize, rho, rec, dist, order, area, donors):
     cells' areas are exact in any order), and so is whatever the receiver tree gives
     cell by cell in receiver order (stream power, drain_along). ``donors``: int32 work array."""
     n = rec.size
-    roots = d8_receivers(z, cellsize, rec, dist, rho, order)
     donors[:] = 0
-    for i in range(n):
-        r = rec[i]
-        if r != i:
-            donors[r] += 1
+    roots = d8_receivers(z, cellsize, rec, dist, rho, order, donors)
     area[:] = cellsize * cellsize
     t = n - 1
     for i in range(n):
@@ -495,6 +496,7 @@ def fill_drained(z):
     seen = np.zeros(n, np.bool_)
     pit = np.empty(n, np.int32)
     off = _offsets(cols)
+    inv_cols = 1.0 / cols
     starts = edge_cells(rows, cols)
     for k in range(starts.size):
         i = starts[k]
@@ -516,8 +518,10 @@ def fill_drained(z):
             cur = pit[ph]
             ph += 1
             level = zf[cur]
-            up = np.nextafter(level, np.float32(np.inf))
-            r, c, inner = _inner(cur, rows, cols)
+            up = level  # its next float32 up, once a neighbour needs it
+            r = int((cur + 0.5) * inv_cols)  # cur // cols (exact: far from rounding at these sizes)
+            c = cur - r * cols
+            inner = r > 0 and c > 0 and r < rows - 1 and c < cols - 1
             for k in range(8):
                 if inner:
                     j = cur + off[k]
@@ -531,6 +535,8 @@ def fill_drained(z):
                     continue
                 seen[j] = True
                 if zf[j] <= level:
+                    if up == level:
+                        up = np.nextafter(level, np.float32(np.inf))
                     zf[j] = up
                     pit[pt] = j
                     pt += 1
