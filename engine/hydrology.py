@@ -32,8 +32,10 @@ def _offsets(cols):
 
 @njit(cache=True)
 def _inner(i, rows, cols):
-    """(row, col, whether all 8 neighbours lie in the grid) of flat index ``i``."""
-    r = i // cols
+    """(row, col, whether all 8 neighbours lie in the grid) of flat index ``i``. The row by a
+    float multiply, not an integer division: exact while i / cols is far (0.5 / cols) from
+    rounding, i.e. for any grid below 2**40 cells."""
+    r = int((i + 0.5) * (1.0 / cols))
     c = i - r * cols
     return r, c, r > 0 and c > 0 and r < rows - 1 and c < cols - 1
 
@@ -496,7 +498,6 @@ def fill_drained(z):
     seen = np.zeros(n, np.bool_)
     pit = np.empty(n, np.int32)
     off = _offsets(cols)
-    inv_cols = 1.0 / cols
     starts = edge_cells(rows, cols)
     for k in range(starts.size):
         i = starts[k]
@@ -519,9 +520,7 @@ def fill_drained(z):
             ph += 1
             level = zf[cur]
             up = level  # its next float32 up, once a neighbour needs it
-            r = int((cur + 0.5) * inv_cols)  # cur // cols (exact: far from rounding at these sizes)
-            c = cur - r * cols
-            inner = r > 0 and c > 0 and r < rows - 1 and c < cols - 1
+            r, c, inner = _inner(cur, rows, cols)
             for k in range(8):
                 if inner:
                     j = cur + off[k]
