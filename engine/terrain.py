@@ -483,7 +483,7 @@ def _fit_relief(
     t0 = prior_transition(shares, side)
     targets0, empty = class_targets(shares, t0)
     xs, ys = _knots(
-        np.sort(trend[::2, ::2], axis=None), float(trend.min()), float(trend.max()), targets0, side
+        _knot_sample(trend[::2, ::2], targets0), float(trend.min()), float(trend.max()), targets0, side
     )
     stretch = np.maximum(_hermite_slope(trend, xs, ys, _pchip_slopes(xs, ys)), np.float32(1e-3))
     search = _Search(trend, valleys, small, stretch, cellsize)
@@ -548,10 +548,10 @@ class _Search:
     def slopes(self, q, shares, t, side):
         """(mapped heights, slopes in deg) of the sample cells for valley scale q and transition t."""
         u9 = self.t9 + q * self.v9 + SMALL_VALLEYS * max(1.0, q) * self.s9
-        centre = np.sort(u9[:, 4])
         if t not in self.targets:
             self.targets[t] = class_targets(shares, t)[0]
         targets = self.targets[t]
+        centre = _knot_sample(u9[:, 4], targets)
         xs, ys = _knots(centre, float(centre[0]), float(centre[-1]), targets, side)
         return _sample_slopes(u9, xs, ys, self.cellsize)
 
@@ -717,6 +717,17 @@ def _knots(
     return xs, ys
 
 
+def _knot_sample(u: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """``u`` flattened, partitioned so that the entries _knots reads (the first, the last and
+    those at the classes' cumulative shares) hold what a full sort puts there: the same knots
+    as np.sort gives, in a fraction of its time."""
+    a = np.ravel(u)
+    nz = np.flatnonzero(targets > 0)
+    cum = np.cumsum(targets)
+    ks = {0, a.size - 1} | {min(int(cum[i] * a.size), a.size - 1) for i in range(nz[0], nz[-1])}
+    return np.partition(a, sorted(ks))
+
+
 def _pchip_slopes(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
     """Knot derivatives of the monotone cubic (Fritsch & Carlson); secants at the ends."""
     h = np.diff(xs)
@@ -781,7 +792,7 @@ def fit_elevation_classes(u: np.ndarray, targets: np.ndarray, side: float) -> np
     """The strictly monotone C1 remap of ``u`` onto the class shares ``targets`` (quantiles
     from a regular sample of about 2**16 cells: well inside the 1.5-point tolerance)."""
     stride = max(1, int(np.sqrt(u.size / 65536)))
-    sample = np.sort(u[::stride, ::stride], axis=None)
+    sample = _knot_sample(u[::stride, ::stride], targets)
     xs, ys = _knots(sample, float(u.min()), float(u.max()), targets, side)
     if xs.size < 2:  # a flat field
         return np.full(u.shape, ys[0], np.float32)
