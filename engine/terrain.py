@@ -547,7 +547,7 @@ class _Search:
 
     def slopes(self, q, shares, t, side):
         """(mapped heights, slopes in deg) of the sample cells for valley scale q and transition t."""
-        u9 = self.t9 + q * self.v9 + SMALL_VALLEYS * max(1.0, q) * self.s9
+        u9 = _blend9(self.t9, self.v9, self.s9, q, SMALL_VALLEYS * max(1.0, q))
         if t not in self.targets:
             self.targets[t] = class_targets(shares, t)[0]
         targets = self.targets[t]
@@ -578,6 +578,19 @@ class _Search:
                 lo = t
             t = 0.5 * (lo + hi)
         return hi
+
+
+@njit(cache=True)
+def _blend9(t9, v9, s9, q, w):
+    """t9 + q v9 + w s9 as numpy computes it on float32 arrays (the scalars as float32), in
+    one pass without temporaries."""
+    out = np.empty_like(t9)
+    qf = t9.dtype.type(q)
+    wf = t9.dtype.type(w)
+    for a in range(t9.shape[0]):
+        for b in range(t9.shape[1]):
+            out[a, b] = t9[a, b] + qf * v9[a, b] + wf * s9[a, b]
+    return out
 
 
 def _median(s: np.ndarray) -> float:
