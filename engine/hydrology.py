@@ -5,8 +5,10 @@ Conventions: grids are C-ordered 2D arrays, cells are flat indices. D8: each cel
 the neighbour of steepest descent (drop / distance, diagonals at sqrt 2); a cell without a
 lower neighbour is its own receiver: on the grid's edge an outlet (water leaves the window
 there), inside a pit. The receiver order (``order``) lists outlets and pits first, then every
-cell after its receiver (breadth first over the donor lists): O(n), and drainage area is one
-pass over it backwards.
+cell after its receiver (breadth first, each cell's donors in index order): O(n), and
+drainage area is one pass over it backwards. erode works in another receiver order
+(route_downstream's): any order with every cell after its receiver gives the same stream
+power, drain_along and drainage area bit for bit, and that one is cheaper.
 """
 
 from __future__ import annotations
