@@ -10,7 +10,6 @@ import logging
 import threading
 from contextlib import asynccontextmanager
 
-from a2wsgi import WSGIMiddleware
 from fastapi import FastAPI
 from starlette.middleware.cors import CORSMiddleware
 
@@ -22,7 +21,6 @@ from .metrics import Metrics
 from .middleware import BodyLimit, Gzip, HeadAsGet, Later, Ranges, RequestContext, SoapRoute
 from .service import build_store, warm_in_background
 from .settings import Settings
-from .soap import make_soap_app
 
 log = logging.getLogger("siat")
 VERSION = "0.2.0"
@@ -30,6 +28,15 @@ VERSION = "0.2.0"
 CORS_REQUEST_HEADERS = ["Content-Type", "SOAPAction", "Range", "If-Range", "If-None-Match", "X-Request-ID"]
 CORS_EXPOSED_HEADERS = ["ETag", "X-Cache", "X-Request-ID", "Content-Range", "Accept-Ranges", "Content-Length",
                         "Content-Disposition", "Location", "Retry-After"]
+
+
+def soap_app(store, settings: Settings):
+    """The SOAP face over WSGI: spyne and a2wsgi, imported here (a third of a second) rather
+    than before the server listens, which a first view does not need."""
+    from a2wsgi import WSGIMiddleware
+
+    from .soap import make_soap_app
+    return WSGIMiddleware(make_soap_app(store, settings))
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -43,9 +50,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         store = build_store(settings, metrics)
         metrics.watch(store.cache)
         app.state.metrics, app.state.store = metrics, store
-        app.state.soap.app = WSGIMiddleware(make_soap_app(store, settings))
+        app.state.soap.build = lambda: soap_app(store, settings)  # made at the first /soap
         # the warm-up runs in the background: grids are answered meanwhile; /readyz waits for it
         app.state.warmed = warm_in_background() if settings.warm else None
+        if app.state.warmed is not None:  # once warm, so that a first /soap does not wait for spyne
+            threading.Thread(target=lambda: app.state.warmed.wait() and app.state.soap.ensure(),
+                             name="siat-soap", daemon=True).start()
         app.state.ready.set()
         yield
         app.state.ready.clear()

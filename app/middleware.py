@@ -11,6 +11,7 @@ import functools
 import gzip
 import os
 import re
+import threading
 import time
 import uuid
 from collections import OrderedDict
@@ -334,15 +335,31 @@ class _TooLarge(Exception):
 
 
 class Later:
-    """An ASGI app that the lifespan builds (the SOAP app needs the store): 503 until then."""
+    """An ASGI app that the lifespan provides (the SOAP app needs the store): 503 until then.
+    The lifespan hands over ``build`` rather than the app: spyne and the WSGI bridge are imported
+    and the app made at the first request (or by :meth:`ensure`), not before the server listens."""
 
     app = None
+    build = None
+
+    def __init__(self):
+        self._lock = threading.Lock()
+
+    def ensure(self):
+        """The app, made by ``build`` once (None before the lifespan has set it)."""
+        with self._lock:
+            if self.app is None and self.build is not None:
+                self.app = self.build()
+            return self.app
 
     async def __call__(self, scope, receive, send):
-        if self.app is None:
+        app = self.app
+        if app is None and self.build is not None:
+            app = await anyio.to_thread.run_sync(self.ensure)
+        if app is None:
             body = {"error": "NotReady", "status": 503, "message": "starting", "problems": []}
             return await JSONResponse(body, 503)(scope, receive, send)
-        await self.app(scope, receive, send)
+        await app(scope, receive, send)
 
 
 class SoapRoute:
