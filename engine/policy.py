@@ -290,7 +290,7 @@ def _hard_limits(key: str, ch, plan, base_lu: np.ndarray | None = None,
         if base_lu is not None:
             town = np.uint8(CODES[key])
             if (base_lu == town).any():
-                out |= _base_rings(base_lu, town, {} if cache is None else cache) > TOWN_REACH / plan.cellsize
+                out |= _town_reach(base_lu, town, plan.cellsize, {} if cache is None else cache)
         return out
     if key == "forest":
         return ch.elevation > plan.spec.tree_line
@@ -347,7 +347,7 @@ def _grow_edges(lu, base_lu, fixed, need, movable, suit, plan, extra: int, cache
             code = CODES[key]
             if key not in keys:
                 if ("key", key) not in cache:
-                    cache["key", key] = _edge_key(key, base_lu, own, suit, cache)
+                    cache["key", key] = _edge_key(key, base_lu, own, suit)
                 grow_key, touch = cache["key", key]
                 near = allowed[key] & touch
                 cells = np.flatnonzero(near.ravel())
@@ -407,12 +407,11 @@ def _regrow_room(lu, base_lu, need, codes: np.ndarray, ok: np.ndarray) -> np.nda
     return lim
 
 
-def _edge_key(key: str, base_lu: np.ndarray, own: np.ndarray, suit,
-              cache: dict) -> tuple[np.ndarray, np.ndarray]:
+def _edge_key(key: str, base_lu: np.ndarray, own: np.ndarray, suit) -> tuple[np.ndarray, np.ndarray]:
     """Static part of a cell's edge-growth key for ``key`` (see TOUCH_BONUS), and the cells
     touching its baseline patches."""
     code = CODES[key]
-    rings = _base_rings(base_lu, np.uint8(code), cache)
+    rings = _rings(base_lu, np.uint8(code))  # once per land use: its key is kept in the cache
     touch = rings < 1.5
     conv = np.zeros(_N, np.float32)
     for src in KEYS:
@@ -436,11 +435,12 @@ def _edge_sum(st, own, rings, touch, base, conv, rw, tb, rp):
     return out
 
 
-def _base_rings(base_lu: np.ndarray, code, cache: dict) -> np.ndarray:
-    """_rings of the baseline, once per code for all the policy cases (read only)."""
-    if ("rings", int(code)) not in cache:
-        cache["rings", int(code)] = _rings(base_lu, np.uint8(code))
-    return cache["rings", int(code)]
+def _town_reach(base_lu: np.ndarray, town, cellsize: float, cache: dict) -> np.ndarray:
+    """Cells beyond TOWN_REACH of the baseline's towns, once for all the policy cases (a mask,
+    not the rings: a quarter of their memory)."""
+    if "beyond_reach" not in cache:
+        cache["beyond_reach"] = _rings(base_lu, town) > TOWN_REACH / cellsize
+    return cache["beyond_reach"]
 
 
 @njit(cache=True)
