@@ -174,10 +174,9 @@ def generate(spec: LandscapeSpec, external: ExternalGrids | None = None) -> Land
                                         CODES["artificial_surfaces"], CODES["water_bodies"])
         notes += roads.notes + road_notes
         # what the roads cut below its minimum mapping unit merges again (roads stay put)
-        hidden = base_lu.copy()
-        hidden[roads.mask & (base_lu == CODES["artificial_surfaces"])] = _KEPT_ROAD
-        sieve_baseline(hidden, suit, plan, fixed=(int(_KEPT_ROAD),))
-        base_lu = np.where(hidden == _KEPT_ROAD, np.uint8(CODES["artificial_surfaces"]), hidden)
+        base_lu[roads.mask & (base_lu == CODES["artificial_surfaces"])] = _KEPT_ROAD  # hidden from it
+        sieve_baseline(base_lu, suit, plan, fixed=(int(_KEPT_ROAD),))
+        base_lu[base_lu == _KEPT_ROAD] = CODES["artificial_surfaces"]
     else:
         base_lu = base_grid
         roads = None

@@ -183,7 +183,7 @@ def characteristics(dem: np.ndarray, slope: np.ndarray, centres: np.ndarray, cel
     hdiff = np.abs(dem - dem[ir, ic])
     site = site_fields(dem.shape, rng)
     return Characteristics(dist.astype(np.float32), slope, hdiff.astype(np.float32),
-                           dem.astype(np.float32), site, cellsize=float(cellsize))
+                           dem.astype(np.float32, copy=False), site, cellsize=float(cellsize))
 
 
 #: The static characteristics, in the order _weighted_sum takes them.
