@@ -1,8 +1,9 @@
 """create_app(settings): the FastAPI application, REST + WPVS + SOAP + ops, over engine.store.
 
 Wiring only: the routers, the exception handlers (app.errors), the middleware (app.middleware
-and the views' cache front), and a lifespan that builds the store (app.service), the SOAP app
-on it, and warms the kernels and EGL before the first request.
+and the views' cache front), and a lifespan that builds the store (app.service) and starts the
+warm-up of the kernels and EGL in the background; the SOAP app is made on the store at its first
+request or once the warm-up is done (soap_app).
 """
 from __future__ import annotations
 
