@@ -17,7 +17,7 @@ from .context import start, stop
 from .pipeline import camera_for, render_pixels, render_view
 
 #: Part of every view's cache key: bump whenever the same input would give other bytes.
-RENDERER_VERSION = "10"
+RENDERER_VERSION = "11"
 
 __all__ = ["RENDERER_VERSION", "ViewParams", "POI", "Camera", "camera_for", "render_view", "render_pixels",
            "renderer_identity", "start", "stop"]

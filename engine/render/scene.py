@@ -1,7 +1,7 @@
 """The CPU half of a scene: what the GPU needs to draw one scenario of a landscape, as numpy
 arrays, built once (on any thread) and reused by every view of it.
 
-* Terrain: the heights with water patches levelled (lakes lie flat), a normal map (relief per
+* Terrain: the heights with lakes flat and rivers down their valleys, a normal map (relief per
   pixel whatever the mesh detail), and one cell texture (land use, the sub-land-use shown,
   parcel boundaries, changed flag, distance to the patch edge): :mod:`.surface`,
   :mod:`.parcels`.
@@ -71,7 +71,9 @@ def build_scene(landscape, scenario: str) -> SceneData:
     rows, cols = landuse.shape
     cs = float(landscape.cellsize)
     seed = int(landscape.spec.seed)
-    heights = level_water(np.asarray(landscape.dem, np.float32), landuse, cs)
+    water = getattr(landscape, "water", None)   # the generator's lakes lie level already
+    heights = level_water(np.asarray(landscape.dem, np.float32), landuse, cs,
+                          None if water is None else water.lakes > 0)
     changed = np.zeros((rows, cols), bool) if sc.changes is None else np.asarray(sc.changes) != 0
     roads = sub == ROAD_CODE
     drawn = np.where(roads, np.uint8(ROAD_CELL), landuse)   # roads apart: no parcels, trees, houses

@@ -41,35 +41,76 @@ def bilinear(grid: np.ndarray, x: np.ndarray, y: np.ndarray, cellsize: float) ->
 
 
 @njit(cache=True, nogil=True)
-def _lowest(heights, labels, n):
-    """The lowest height of each labelled patch (labels 1..n)."""
+def _extremes(heights, labels, n):
+    """The lowest and the highest height of each labelled patch (labels 1..n)."""
     low = np.full(n, np.inf, np.float32)
+    high = np.full(n, -np.inf, np.float32)
     rows, cols = heights.shape
     for r in range(rows):
         for c in range(cols):
             k = labels[r, c]
-            if k > 0 and heights[r, c] < low[k - 1]:
-                low[k - 1] = heights[r, c]
-    return low
+            if k > 0:
+                low[k - 1] = min(low[k - 1], heights[r, c])
+                high[k - 1] = max(high[k - 1], heights[r, c])
+    return low, high
 
 
-def level_water(dem: np.ndarray, landuse: np.ndarray, cellsize: float) -> np.ndarray:
-    """The DEM with each water patch at the height of its lowest cell and gentle banks.
+#: A water patch whose cells span at most this (m), or a compact one (it fills at least
+#: LAKE_FILL of its bounding box, at least LAKE_FILL as wide as long), is a lake: it lies flat
+#: at its lowest cell. Rivers are long and thin, or wind across their box.
+LAKE_RELIEF_M = 10.0
+LAKE_FILL = 0.4
+#: A water course (a patch spanning more) keeps the fall of its valley: each of its cells lies
+#: at the lowest of its water within this many cells (level across its width) ...
+COURSE_LEVEL_CELLS = 3
+#: ... but never more than this (m) below its own ground: a steep stream follows its bed.
+COURSE_MAX_DROP_M = 3.0
+#: Land this many cells around a lake is lowered to rise gently from the water.
+BANK_CELLS = 8
 
-    Land next to a lake is lowered (never raised) to rise gently from the water, steeper
-    further out, so that a lake never ends in a wall of water-coloured slope.
+
+def _compact(labels: np.ndarray, n: int) -> np.ndarray:
+    """Per patch (labels 1..n): whether it is blob-shaped (see LAKE_FILL)."""
+    cells = np.bincount(labels.ravel(), minlength=n + 1)[1:]
+    out = np.zeros(n, bool)
+    for k, (rs, cs) in enumerate(ndimage.find_objects(labels, n)):
+        h, w = rs.stop - rs.start, cs.stop - cs.start
+        out[k] = cells[k] >= LAKE_FILL * h * w and min(h, w) >= LAKE_FILL * max(h, w)
+    return out
+
+
+def level_water(dem: np.ndarray, landuse: np.ndarray, cellsize: float,
+                lakes: np.ndarray | None = None) -> np.ndarray:
+    """The DEM with lakes flat, water courses level across their width, and gentle lake banks.
+
+    ``lakes``: water cells known to be lakes on a DEM already level under them (the generator's,
+    engine.water), kept as they are. Any other lake lies at the height of its lowest cell. Land
+    next to a lake is lowered (never raised) to rise gently from the water, steeper further out,
+    so that a lake never ends in a wall of water-coloured slope. A river runs down its valley:
+    levelled as one patch, it would lie at the height where it leaves the grid and cut a trench
+    hundreds of metres deep through a mountain tile; it keeps its fall instead.
     """
     water = landuse == CODES["water_bodies"]
     out = dem.astype(np.float32, copy=True)
     if not water.any():
         return out
+    known = water & lakes if lakes is not None else np.zeros_like(water)
     labels, n = ndimage.label(water, structure=np.ones((3, 3)))
-    out[water] = _lowest(out, labels, n)[labels[water] - 1]
-    dist, (ir, ic) = ndimage.distance_transform_edt(~water, return_indices=True)
-    bank = (dist > 0) & (dist <= 8)
-    level = out[ir[bank], ic[bank]]
-    d = dist[bank] * cellsize
-    out[bank] = np.minimum(out[bank], level + 1.0 + 0.08 * d + 0.004 * d * d)
+    low, high = _extremes(out, labels, n)
+    blob = np.concatenate(([False], (high - low <= LAKE_RELIEF_M) | _compact(labels, n)))[labels] & ~known
+    course = water & ~known & ~blob
+    out[blob] = low[labels[blob] - 1]
+    if course.any():
+        lowest = ndimage.minimum_filter(np.where(course, out, np.float32(np.inf)),
+                                        size=2 * COURSE_LEVEL_CELLS + 1, mode="nearest")
+        out[course] = np.maximum(lowest[course], out[course] - np.float32(COURSE_MAX_DROP_M))
+    lake = known | blob
+    if lake.any():
+        dist, (ir, ic) = ndimage.distance_transform_edt(~lake, return_indices=True)
+        bank = (dist > 0) & (dist <= BANK_CELLS) & ~water
+        level = out[ir[bank], ic[bank]]
+        d = dist[bank] * cellsize
+        out[bank] = np.minimum(out[bank], level + 1.0 + 0.08 * d + 0.004 * d * d)
     return out
 
 
