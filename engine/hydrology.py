@@ -43,6 +43,19 @@ def _inner(i, rows, cols):
 
 
 @njit(cache=True)
+def _neighbour(i, k, r, c, inner, off, rows, cols):
+    """Flat index of neighbour ``k`` (_DR/_DC order) of cell ``i`` at (r, c), or -1 outside the
+    grid: ``i + off[k]`` for an inner cell (no bounds checks), checked at the border."""
+    if inner:
+        return i + off[k]
+    rr = r + _DR[k]
+    cc = c + _DC[k]
+    if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
+        return -1
+    return rr * cols + cc
+
+
+@njit(cache=True)
 def d8_receivers(z, cellsize, rec, dist, rho, order, donors=NO_DONORS):
     """Steepest-descent receiver of every cell (flat index, into ``rec``) and the distance to
     it (m, into ``dist``; 0 for an outlet or pit); the roots (cells that are their own
@@ -177,15 +190,8 @@ def receiver_order(rec, order, roots, rows, cols):
         k += 1
         r, c, inner = _inner(i, rows, cols)
         for q in range(8):
-            if inner:
-                j = i + off[q]
-            else:
-                rr = r + _DR[q]
-                cc = c + _DC[q]
-                if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
-                    continue
-                j = rr * cols + cc
-            if rec[j] == i:
+            j = _neighbour(i, q, r, c, inner, off, rows, cols)
+            if j >= 0 and rec[j] == i:
                 order[head] = j
                 head += 1
 
@@ -524,15 +530,8 @@ def fill_drained(z):
             up = level  # its next float32 up, once a neighbour needs it
             r, c, inner = _inner(cur, rows, cols)
             for k in range(8):
-                if inner:
-                    j = cur + off[k]
-                else:
-                    rr = r + _DR[k]
-                    cc = c + _DC[k]
-                    if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
-                        continue
-                    j = rr * cols + cc
-                if seen[j]:
+                j = _neighbour(cur, k, r, c, inner, off, rows, cols)
+                if j < 0 or seen[j]:
                     continue
                 seen[j] = True
                 if zf[j] <= level:
@@ -586,15 +585,8 @@ def breach_drained(z, fill_fraction):
         head[b] = nxt[cur]
         r, c, inner = _inner(cur, rows, cols)
         for k in range(8):
-            if inner:
-                j = cur + off[k]
-            else:
-                rr = r + _DR[k]
-                cc = c + _DC[k]
-                if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
-                    continue
-                j = rr * cols + cc
-            if seen[j]:
+            j = _neighbour(cur, k, r, c, inner, off, rows, cols)
+            if j < 0 or seen[j]:
                 continue
             seen[j] = True
             parent[j] = cur

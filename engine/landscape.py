@@ -316,15 +316,16 @@ def _grid_n(shape: tuple[int, int]) -> int:
 
 
 def _counts(lu: np.ndarray) -> dict[str, int]:
-    counts = code_counts(lu)
+    counts = code_counts(lu, 256)
     return {k: int(counts[CODES[k]]) for k in KEYS}
 
 
 @njit(cache=True)
-def code_counts(lu):
-    """Cells per code of a uint8 grid (np.bincount widens to int64 first: 10x slower)."""
-    out = np.zeros(256, np.int64)
-    for v in lu.ravel():
+def code_counts(grid, size):
+    """Cells per code (0..size-1) of a uint8 or uint16 grid: np.bincount widens to int64 first
+    (10x slower), np.unique sorts the grid (20x)."""
+    out = np.zeros(size, np.int64)
+    for v in grid.ravel():
         out[v] += 1
     return out
 
@@ -386,14 +387,6 @@ def _n_of(shape: tuple[int, int]) -> int | None:
 
 
 def _sub_counts(sub: np.ndarray) -> dict[str, int]:
-    counts = sub_code_counts(np.ascontiguousarray(sub, np.uint16))  # ascending codes, as np.unique
+    counts = code_counts(np.ascontiguousarray(sub, np.uint16), 65536)  # ascending codes, as np.unique
     return {SUB_BY_CODE[int(c)].key: int(counts[c]) for c in np.flatnonzero(counts)}
 
-
-@njit(cache=True)
-def sub_code_counts(sub):
-    """Cells per code of a uint16 grid (np.unique sorts the grid first: 20x slower)."""
-    out = np.zeros(65536, np.int64)
-    for v in sub.ravel():
-        out[v] += 1
-    return out
